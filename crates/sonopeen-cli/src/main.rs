@@ -1,0 +1,97 @@
+//! `sonopeen`: simulate an ultrasonic shot-peening chamber.
+//!
+//! A thin command-line layer over `sonopeen-config` (what to run) and `sonopeen-engine`
+//! (running it). See `sonopeen --help`.
+
+mod bench;
+mod run;
+
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sonopeen", version, about = "Event-driven simulation of ultrasonic shot peening chambers", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// List the presets shipped with sonopeen (the runs of Micoulaut et al. 2006).
+    Presets,
+    /// Print a resolved configuration as TOML.
+    Config(ConfigArgs),
+    /// Run a simulation.
+    Run(RunArgs),
+    /// Measure the engine's speed on the reference workloads.
+    Bench(bench::BenchArgs),
+}
+
+/// Where the configuration comes from, and what to change in it.
+#[derive(Args, Clone)]
+pub struct ConfigArgs {
+    /// A preset name (see `sonopeen presets`).
+    #[arg(long, conflicts_with = "config", required_unless_present = "config")]
+    preset: Option<String>,
+    /// A TOML configuration file.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override any key, e.g. `--set restitution.side_wall.c=0.2`. Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+impl ConfigArgs {
+    fn load(&self, extra: &[String]) -> Result<sonopeen_engine::Config, sonopeen_config::Error> {
+        let mut overrides = self.set.clone();
+        overrides.extend_from_slice(extra);
+        let source = match (&self.preset, &self.config) {
+            (Some(name), _) => sonopeen_config::Source::Preset(name),
+            (None, Some(path)) => sonopeen_config::Source::File(path),
+            (None, None) => unreachable!("clap requires one of --preset and --config"),
+        };
+        sonopeen_config::load(source, &overrides)
+    }
+}
+
+#[derive(Args)]
+pub struct RunArgs {
+    #[command(flatten)]
+    config: ConfigArgs,
+    /// Simulated time to run after the warm-up, s (overrides run.duration_s).
+    #[arg(long, value_name = "SECONDS")]
+    duration: Option<f64>,
+    /// Write a JSON summary of the run to this file.
+    #[arg(long, value_name = "FILE")]
+    summary: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Presets => {
+            for p in sonopeen_config::presets() {
+                println!("{:<18} {}", p.name, p.description());
+            }
+            Ok(())
+        }
+        Command::Config(args) => args
+            .load(&[])
+            .map(|c| print!("{}", sonopeen_config::to_toml(&c)))
+            .map_err(anyhow::Error::from),
+        Command::Run(args) => run::run(&args),
+        Command::Bench(args) => bench::bench(&args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

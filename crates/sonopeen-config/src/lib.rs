@@ -1,0 +1,186 @@
+//! # sonopeen-config
+//!
+//! Turns TOML into a validated [`sonopeen_engine::Config`]: from a file, from one of the
+//! presets shipped in `data/presets/` (compiled into the binary), and with any number of
+//! `--set path.to.key=value` overrides applied on top.
+//!
+//! Every problem is reported with the key it concerns:
+//!
+//! ```
+//! let err = sonopeen_config::load(
+//!     sonopeen_config::Source::Preset("sec3.1-cw0.60"),
+//!     &["restitution.side_wall.c=1.5".to_string()],
+//! ).unwrap_err();
+//! assert!(err.to_string().contains("restitution.side_wall.c"));
+//! ```
+//!
+//! The schema is that of [`sonopeen_engine::config`]; every key is documented there, and
+//! unknown keys are rejected.
+
+use sonopeen_engine::{Config, ConfigError};
+use std::path::{Path, PathBuf};
+use toml::{Table, Value};
+
+mod generated {
+    include!(concat!(env!("OUT_DIR"), "/presets.rs"));
+}
+
+/// A preset shipped with sonopeen.
+#[derive(Clone, Copy, Debug)]
+pub struct Preset {
+    /// Name, as given to `--preset`.
+    pub name: &'static str,
+    /// The TOML text, with its comments citing the paper.
+    pub toml: &'static str,
+}
+
+impl Preset {
+    /// The preset's one-line description: its first comment line.
+    pub fn description(&self) -> &'static str {
+        self.toml
+            .lines()
+            .find_map(|l| l.strip_prefix('#'))
+            .map(str::trim)
+            .unwrap_or("")
+    }
+}
+
+/// Every preset, sorted by name.
+pub fn presets() -> impl Iterator<Item = Preset> {
+    generated::PRESETS.iter().map(|&(name, toml)| Preset { name, toml })
+}
+
+/// Where a configuration comes from.
+#[derive(Clone, Copy, Debug)]
+pub enum Source<'a> {
+    /// A named preset.
+    Preset(&'a str),
+    /// A TOML file.
+    File(&'a Path),
+    /// TOML text (the origin is only used in messages).
+    Text { toml: &'a str, origin: &'a str },
+}
+
+/// Why a configuration could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("unknown preset `{name}`; the presets are: {available}")]
+    UnknownPreset { name: String, available: String },
+    #[error("cannot read configuration file {path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("bad override `{arg}`: {why}")]
+    Override { arg: String, why: String },
+    #[error("{0}")]
+    Invalid(#[from] ConfigError),
+}
+
+/// Looks up a preset by name.
+pub fn preset(name: &str) -> Result<Preset, Error> {
+    presets().find(|p| p.name == name).ok_or_else(|| Error::UnknownPreset {
+        name: name.to_string(),
+        available: presets().map(|p| p.name).collect::<Vec<_>>().join(", "),
+    })
+}
+
+/// Reads a configuration, applies the overrides in order, and validates the result.
+pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
+    let (text, origin) = match source {
+        Source::Preset(name) => (preset(name)?.toml.to_string(), format!("preset {name}")),
+        Source::File(path) => (
+            std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?,
+            path.display().to_string(),
+        ),
+        Source::Text { toml, origin } => (toml.to_string(), origin.to_string()),
+    };
+    let mut table: Table =
+        toml::from_str(&text).map_err(|e| Error::Parse { origin: origin.clone(), message: e.to_string() })?;
+    for arg in overrides {
+        apply_override(&mut table, arg)?;
+    }
+    let what = if overrides.is_empty() { origin } else { format!("{origin} with overrides") };
+    let config: Config = table
+        .try_into()
+        .map_err(|e: toml::de::Error| Error::Parse { origin: what, message: e.to_string().trim_end().to_string() })?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// Applies one `path.to.key=value` override. The value is read as a TOML value (number,
+/// boolean, string in quotes, array…); anything that does not parse as one is taken as a
+/// bare string, so `--set domain.kind=periodic_box` works without quotes.
+pub fn apply_override(table: &mut Table, arg: &str) -> Result<(), Error> {
+    let bad = |why: &str| Error::Override { arg: arg.to_string(), why: why.to_string() };
+    let (path, raw) = arg.split_once('=').ok_or_else(|| bad("expected path.to.key=value"))?;
+    let keys: Vec<&str> = path.trim().split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(bad("the key path has an empty segment"));
+    }
+    let raw = raw.trim();
+    let value = match toml::from_str::<Table>(&format!("v = {raw}")) {
+        Ok(mut t) => t.remove("v").expect("parsed key"),
+        Err(_) => Value::String(raw.to_string()),
+    };
+    let (last, parents) = keys.split_last().expect("at least one key");
+    let mut node = table;
+    for (depth, key) in parents.iter().enumerate() {
+        let entry = node.entry(key.to_string()).or_insert_with(|| Value::Table(Table::new()));
+        node = entry.as_table_mut().ok_or_else(|| {
+            bad(&format!("`{}` is a value, not a table", keys[..=depth].join(".")))
+        })?;
+    }
+    node.insert(last.to_string(), value);
+    Ok(())
+}
+
+/// The configuration as TOML, as it is recorded with a run.
+pub fn to_toml(config: &Config) -> String {
+    toml::to_string(config).expect("a Config always serialises")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_loads_and_validates() {
+        let mut n = 0;
+        for p in presets() {
+            load(Source::Preset(p.name), &[]).unwrap_or_else(|e| panic!("{}: {e}", p.name));
+            assert!(!p.description().is_empty(), "{} has no description", p.name);
+            n += 1;
+        }
+        assert!(n >= 10);
+    }
+
+    #[test]
+    fn overrides_apply_and_round_trip() {
+        let c = load(Source::Preset("sec3.1-cw0.60"), &["shot.count=7".into(), "run.seed=99".into()]).unwrap();
+        assert_eq!(c.shot.count, 7);
+        assert_eq!(c.run.seed, 99);
+        let again = load(Source::Text { toml: &to_toml(&c), origin: "x" }, &[]).unwrap();
+        assert_eq!(again, c);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let cases = [
+            ("restitution.side_wall.c=1.5", "restitution.side_wall.c"),
+            ("shot.diameter_m=-0.003", "shot.diameter_m"),
+            ("shot.count=100000", "shot.count"),
+            ("shot.colour=3", "colour"),
+            ("domain.height_m=0.001", "domain.height_m"),
+            ("restitution.pair.law=elastic", "restitution.pair.law"),
+        ];
+        for (arg, field) in cases {
+            let e = load(Source::Preset("sec3.1-cw0.60"), &[arg.to_string()]).unwrap_err().to_string();
+            assert!(e.contains(field), "{arg}: {e}");
+        }
+        assert!(matches!(preset("nope"), Err(Error::UnknownPreset { .. })));
+        assert!(matches!(
+            load(Source::Preset("sec3.1-cw0.60"), &["novalue".into()]),
+            Err(Error::Override { .. })
+        ));
+    }
+}

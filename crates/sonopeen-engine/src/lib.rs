@@ -1,0 +1,57 @@
+//! # sonopeen-engine
+//!
+//! An exact event-driven molecular-dynamics (EDMD) engine for inelastic hard spheres in an
+//! ultrasonic shot-peening chamber, after Micoulaut, Mechkov, Retraint, Viot & François,
+//! *Granular Matter* 8, 2006 ("Granular gases in mechanical engineering: on the origin of
+//! heterogeneous ultrasonic shot peening").
+//!
+//! Steel shot flies on parabolas under gravity inside a cylinder closed by a cover (the
+//! peened sample) and driven from below by a sonotrode vibrating at ultrasonic frequency.
+//! Collisions are instantaneous. Between them nothing happens, so the engine jumps from one
+//! collision to the next: it predicts, for every sphere, the exact time of its next contact,
+//! keeps those times in a calendar, and processes them in order.
+//!
+//! The crate is organised as the data flows:
+//!
+//! - [`config`]: the parameters, as plain serde structs with validation;
+//! - [`math`] and [`sonotrode`]: geometry and root finding, in small pure functions;
+//! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
+//! - [`sim`]: the engine itself, [`Simulation`];
+//! - [`event`]: what it reports, one [`Collision`] per event, to an [`EventSink`].
+//!
+//! It performs no I/O: recording, analysis and display live in other crates.
+//!
+//! ```
+//! use sonopeen_engine::{config::*, Simulation};
+//!
+//! let steel = Surface::Constant { c: 0.91, tangential: 1.0 };
+//! let config = Config {
+//!     domain: Domain::Chamber { radius_m: 0.035, height_m: 0.040 },
+//!     shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0 },
+//!     gravity: Gravity::default(),
+//!     sonotrode: Sonotrode::default(),
+//!     restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: Surface::ELASTIC },
+//!     collapse: Collapse::default(),
+//!     initial: Initial::default(),
+//!     run: Run { seed: 1, duration_s: 0.01, warmup_s: 0.0 },
+//! };
+//! let mut sim = Simulation::new(&config).unwrap();
+//! let mut impacts = 0;
+//! sim.run_until(0.05, &mut sonopeen_engine::event::FnSink(|e: &sonopeen_engine::Collision| {
+//!     if e.kind == sonopeen_engine::EventKind::Cover { impacts += 1 }
+//! })).unwrap();
+//! assert!(sim.counters().total() > 0);
+//! ```
+
+pub mod calendar;
+pub mod cells;
+pub mod config;
+pub mod event;
+pub mod init;
+pub mod math;
+pub mod sim;
+pub mod sonotrode;
+
+pub use config::{Config, ConfigError};
+pub use event::{Collision, EventKind, EventSink, State};
+pub use sim::{Counters, EngineError, LazyState, Simulation};

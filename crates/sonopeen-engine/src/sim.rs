@@ -1,0 +1,796 @@
+//! The event-driven engine.
+//!
+//! ## State
+//! Each sphere keeps a *lazy* state: position and velocity at its own time stamp `t`,
+//! updated only when the sphere collides. Its state at any later time follows from the
+//! parabolic flight of [`free_flight`].
+//!
+//! ## Calendar
+//! Each sphere owns one calendar entry, the earlier of
+//! - its earliest predicted collision (with a sphere of the 27-cell stencil, the side
+//!   wall, the cover or the sonotrode), stamped with the partner's collision counter, and
+//! - the time it leaves its cell.
+//!
+//! An entry whose partner has collided since (its counter moved on) is *stale*: when it
+//! comes up it is dropped and the sphere is predicted afresh. Every prediction is a pure
+//! function of the lazy states involved (a pair is solved at the later of the two time
+//! stamps, a wall from the sphere's own), symmetric in the two spheres of a pair; so a run
+//! resumed from the lazy states alone finds the same events, bit for bit.
+//!
+//! ## Collisions
+//! Eqs (1)–(4) of Micoulaut et al. (2006), each with the surface's normal law (constant or
+//! eq (5)) on the normal relative speed at contact, and a tangential coefficient c_T on the
+//! tangential relative velocity (the minimal model of §2.2). The TC model (Luding &
+//! McNamara 1998) makes a collision elastic when either partner collided less than t_c ago.
+
+use crate::calendar::Calendar;
+use crate::cells::{Grid, NIL};
+use crate::config::{Config, ConfigError, Domain, Surface};
+use crate::event::{Collision, EventKind, EventSink, State};
+use crate::init;
+use crate::math::{dot, first_entry, free_flight, sub};
+use crate::sonotrode::{Plate, Vertical};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Partner codes for wall events; sphere partners are their index.
+const SIDE_WALL: u32 = u32::MAX - 1;
+const COVER: u32 = u32::MAX - 2;
+const SONOTRODE: u32 = u32::MAX - 3;
+const NO_PARTNER: u32 = u32::MAX;
+
+/// A sphere's state as the engine holds it: what a keyframe must store to resume exactly.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LazyState {
+    /// Position at `t`, m.
+    pub r: [f64; 3],
+    /// Velocity at `t`, m/s.
+    pub v: [f64; 3],
+    /// The sphere's own time stamp, s.
+    pub t: f64,
+    /// Time of its last collision, s (−∞ if none); the TC model needs it.
+    pub last_collision: f64,
+}
+
+/// Running totals, reset by [`Simulation::reset_counters`].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Collisions by [`EventKind`] code: pair, side wall, cover, sonotrode.
+    pub collisions: [u64; 4],
+    /// Collisions made elastic by the TC model.
+    pub regularised: u64,
+    /// Cell crossings (bookkeeping events, not reported to the sink).
+    pub crossings: u64,
+    /// Stale calendar entries dropped.
+    pub stale: u64,
+    /// Predicted contacts found not approaching when processed (round-off; no impulse).
+    pub grazing: u64,
+    /// Collisional virial of sphere pairs, Σ (r_i − r_j)·Δv_i, m²/s. The pressure follows as
+    /// P V = N k T + m Σ / (3 t).
+    pub pair_virial_m2_s: f64,
+    /// Largest overlap seen at any contact, in diameters.
+    pub max_overlap_sigma: f64,
+}
+
+impl Counters {
+    /// All collisions.
+    pub fn total(&self) -> u64 {
+        self.collisions.iter().sum()
+    }
+
+    /// Collisions of one kind.
+    pub fn of(&self, kind: EventKind) -> u64 {
+        self.collisions[kind as usize]
+    }
+}
+
+/// Why a run cannot continue.
+#[derive(Clone, Debug, PartialEq)]
+pub enum EngineError {
+    /// Events keep occurring at one instant without the state changing: a sphere has come
+    /// to rest against a surface with zero restitution, which instantaneous hard-sphere
+    /// collisions cannot resolve.
+    Stalled { time: f64, sphere: u32 },
+}
+
+impl fmt::Display for EngineError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EngineError::Stalled { time, sphere } => write!(
+                f,
+                "the simulation stalled at t = {time} s: sphere {sphere} collides endlessly at one instant \
+                 (resting contact). Raise the restitution coefficients above 0 or set collapse.tc_s > 0"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for EngineError {}
+
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Sphere {
+    r: [f64; 3],
+    v: [f64; 3],
+    t: f64,
+    count: u32,
+    cell: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Slot {
+    t_event: f64,
+    partner: u32,
+    partner_count: u32,
+    t_cross: f64,
+    face: u8,
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Walls {
+    Chamber { rw2: f64, cover_z: f64 },
+    Box { side: f64, inv_side: f64 },
+}
+
+/// Consecutive events at one instant after which a run is declared stalled.
+const STALL_LIMIT: u32 = 1_000_000;
+
+/// An event-driven simulation of inelastic hard spheres in the chamber or a periodic box.
+#[derive(Clone)]
+pub struct Simulation {
+    config: Config,
+    sigma2: f64,
+    half_sigma: f64,
+    g: f64,
+    tc: f64,
+    walls: Walls,
+    plate: Plate,
+    /// Surfaces in [`EventKind`] order.
+    surfaces: [Surface; 4],
+    p: Vec<Sphere>,
+    ucell: Vec<[i32; 3]>,
+    last: Vec<f64>,
+    slot: Vec<Slot>,
+    cal: Calendar,
+    grid: Grid,
+    time: f64,
+    counters: Counters,
+    stall: (f64, u32),
+}
+
+impl Simulation {
+    /// Validates `config` and draws the initial state from its seed, at t = 0.
+    pub fn new(config: &Config) -> Result<Simulation, ConfigError> {
+        config.validate()?;
+        let (r, v) = init::initial_state(config).map_err(|why| ConfigError {
+            field: "shot.count".into(),
+            value: config.shot.count.to_string(),
+            allowed: why,
+        })?;
+        let states: Vec<LazyState> = r
+            .into_iter()
+            .zip(v)
+            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY })
+            .collect();
+        Ok(Self::build(config, 0.0, &states))
+    }
+
+    /// Resumes from lazy states saved at time `time` (a keyframe). The states must come
+    /// from a run of the same configuration.
+    pub fn from_states(config: &Config, time: f64, states: &[LazyState]) -> Result<Simulation, ConfigError> {
+        config.validate()?;
+        if states.len() != config.shot.count as usize {
+            return Err(ConfigError {
+                field: "shot.count".into(),
+                value: config.shot.count.to_string(),
+                allowed: format!("the saved state holds {} spheres", states.len()),
+            });
+        }
+        Ok(Self::build(config, time, states))
+    }
+
+    fn build(config: &Config, time: f64, states: &[LazyState]) -> Simulation {
+        let sigma = config.shot.diameter_m;
+        let n = states.len();
+        let (walls, grid) = match config.domain {
+            Domain::Chamber { radius_m, height_m } => {
+                let rw = radius_m - 0.5 * sigma;
+                let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
+                let z_hi = height_m - 0.5 * sigma;
+                let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], sigma, false, n);
+                (Walls::Chamber { rw2: rw * rw, cover_z: z_hi }, grid)
+            }
+            Domain::PeriodicBox { packing_fraction } => {
+                let side = init::box_side(config.shot.count, sigma, packing_fraction);
+                (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], sigma, true, n))
+            }
+        };
+        let r = &config.restitution;
+        let mut sim = Simulation {
+            config: config.clone(),
+            sigma2: sigma * sigma,
+            half_sigma: 0.5 * sigma,
+            g: config.gravity.g_m_s2,
+            tc: config.collapse.tc_s,
+            walls,
+            plate: Plate::new(&config.sonotrode),
+            surfaces: [r.pair, r.side_wall, r.cover, r.sonotrode],
+            p: Vec::with_capacity(n),
+            ucell: Vec::with_capacity(n),
+            last: Vec::with_capacity(n),
+            slot: vec![
+                Slot { t_event: f64::INFINITY, partner: NO_PARTNER, partner_count: 0, t_cross: f64::INFINITY, face: 0 };
+                n
+            ],
+            cal: Calendar::new(n),
+            grid,
+            time,
+            counters: Counters::default(),
+            stall: (f64::NAN, 0),
+        };
+        for (i, s) in states.iter().enumerate() {
+            let c = sim.grid.coords_of(s.r);
+            let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
+            sim.grid.insert(cell as usize, i as u32);
+            sim.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
+            sim.ucell.push(c);
+            sim.last.push(s.last_collision);
+        }
+        for i in 0..n {
+            sim.predict(i);
+        }
+        sim
+    }
+
+    /// The configuration this simulation runs.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// Number of spheres.
+    pub fn len(&self) -> usize {
+        self.p.len()
+    }
+
+    /// True when there are no spheres (never, for a validated configuration).
+    pub fn is_empty(&self) -> bool {
+        self.p.is_empty()
+    }
+
+    /// Current simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Mass of one sphere, kg.
+    pub fn mass(&self) -> f64 {
+        self.config.shot.mass_kg()
+    }
+
+    /// Side of the periodic box, if this is one.
+    pub fn box_side(&self) -> Option<f64> {
+        match self.walls {
+            Walls::Box { side, .. } => Some(side),
+            Walls::Chamber { .. } => None,
+        }
+    }
+
+    /// Running totals since the start or the last reset.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// Zeroes the running totals (e.g. after a warm-up).
+    pub fn reset_counters(&mut self) {
+        self.counters = Counters::default();
+    }
+
+    /// Time of the next event in the calendar (stale or not).
+    pub fn next_event_time(&self) -> f64 {
+        self.cal.next().1
+    }
+
+    /// Sphere i's state at time t ≥ its time stamp.
+    pub fn state(&self, i: usize, t: f64) -> State {
+        let p = &self.p[i];
+        let (r, v) = free_flight(p.r, p.v, self.g, t - p.t);
+        State { r, v }
+    }
+
+    /// Every sphere's state at the current time.
+    pub fn states(&self) -> Vec<State> {
+        (0..self.p.len()).map(|i| self.state(i, self.time)).collect()
+    }
+
+    /// The lazy states as held: a keyframe.
+    pub fn lazy_states(&self) -> Vec<LazyState> {
+        self.p
+            .iter()
+            .zip(&self.last)
+            .map(|(p, &last)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last })
+            .collect()
+    }
+
+    /// Total kinetic energy at the current time, J: Σ ½ m v².
+    pub fn kinetic_energy(&self) -> f64 {
+        let m = self.mass();
+        self.states().iter().map(|s| 0.5 * m * dot(s.v, s.v)).sum()
+    }
+
+    /// Total potential energy at the current time, J: Σ m g z, with z from the sonotrode's
+    /// mean surface.
+    pub fn potential_energy(&self) -> f64 {
+        let m = self.mass();
+        self.states().iter().map(|s| m * self.g * s.r[2]).sum()
+    }
+
+    /// Largest overlap of any pair or wall at the current time, in diameters, found by a
+    /// full neighbour scan.
+    pub fn max_overlap_now(&self) -> f64 {
+        let sigma = 2.0 * self.half_sigma;
+        let t = self.time;
+        let mut worst: f64 = 0.0;
+        for i in 0..self.p.len() {
+            let si = self.state(i, t);
+            if let Walls::Chamber { rw2, cover_z } = self.walls {
+                let rho = (si.r[0] * si.r[0] + si.r[1] * si.r[1]).sqrt();
+                worst = worst.max((rho - rw2.sqrt()) / sigma);
+                worst = worst.max((si.r[2] - cover_z) / sigma);
+                let (s, _) = self.plate.motion(t);
+                worst = worst.max((s + self.half_sigma - si.r[2]) / sigma);
+            }
+            let c = self.ucell[i];
+            for dz in -1..=1 {
+                for dy in -1..=1 {
+                    for dx in -1..=1 {
+                        let Some(cell) = self.grid.index([c[0] + dx, c[1] + dy, c[2] + dz]) else { continue };
+                        let mut k = self.grid.first(cell);
+                        while k != NIL {
+                            if k as usize > i {
+                                let sk = self.state(k as usize, t);
+                                let mut d = sub(sk.r, si.r);
+                                self.min_image(&mut d);
+                                worst = worst.max((sigma - dot(d, d).sqrt()) / sigma);
+                            }
+                            k = self.grid.after(k);
+                        }
+                    }
+                }
+            }
+        }
+        worst
+    }
+
+    /// Processes every event up to and including `t_end`, reporting collisions to `sink`,
+    /// and leaves the clock at `t_end`.
+    pub fn run_until<S: EventSink + ?Sized>(&mut self, t_end: f64, sink: &mut S) -> Result<(), EngineError> {
+        loop {
+            let (i, t) = self.cal.next();
+            if !(t <= t_end) {
+                break;
+            }
+            if t == self.stall.0 {
+                self.stall.1 += 1;
+                if self.stall.1 > STALL_LIMIT {
+                    return Err(EngineError::Stalled { time: t, sphere: i as u32 });
+                }
+            } else {
+                self.stall = (t, 0);
+            }
+            self.time = t;
+            self.process(i, t, sink);
+        }
+        if t_end > self.time {
+            self.time = t_end;
+        }
+        Ok(())
+    }
+
+    /// Processes events until `count` collisions have been reported (or `t_max` is passed).
+    pub fn run_collisions<S: EventSink + ?Sized>(&mut self, count: u64, t_max: f64, sink: &mut S) -> Result<(), EngineError> {
+        let target = self.counters.total() + count;
+        while self.counters.total() < target {
+            let t = self.cal.next().1;
+            if !(t <= t_max) {
+                break;
+            }
+            // Process one calendar entry at a time.
+            self.run_until(t, sink)?;
+        }
+        Ok(())
+    }
+
+    /// Minimum-image convention in the periodic box: d − L round(d / L). The rounding adds
+    /// and subtracts 1.5 × 2⁵², which rounds to nearest in two additions (exact for
+    /// |d / L| < 2⁵¹) instead of calling libm's `round`.
+    #[inline(always)]
+    fn min_image(&self, d: &mut [f64; 3]) {
+        const MAGIC: f64 = 6_755_399_441_055_744.0;
+        if let Walls::Box { side, inv_side: inv } = self.walls {
+            for x in d.iter_mut() {
+                let m = (*x * inv + MAGIC) - MAGIC;
+                *x -= side * m;
+            }
+        }
+    }
+
+    /// Time at which spheres i and k, on their current flights, first touch while
+    /// approaching: the gap |r_k − r_i + (v_k − v_i)τ|² − σ², solved from the later of their
+    /// two time stamps. Symmetric in i and k to the last bit.
+    #[inline(always)]
+    fn pair_time(&self, i: usize, k: usize) -> f64 {
+        let (pi, pk) = (&self.p[i], &self.p[k]);
+        let tr = pi.t.max(pk.t);
+        let (ri, vi) = free_flight(pi.r, pi.v, self.g, tr - pi.t);
+        let (rk, vk) = free_flight(pk.r, pk.v, self.g, tr - pk.t);
+        let mut d = sub(rk, ri);
+        self.min_image(&mut d);
+        let v = sub(vk, vi);
+        let b = dot(d, v);
+        if b >= 0.0 {
+            return f64::INFINITY;
+        }
+        tr + first_entry(dot(d, d) - self.sigma2, 2.0 * b, dot(v, v))
+    }
+
+    /// Sphere i's earliest wall contact and which wall, from its own time stamp.
+    fn wall_time(&self, i: usize) -> (f64, u32) {
+        let Walls::Chamber { rw2, cover_z } = self.walls else { return (f64::INFINITY, NO_PARTNER) };
+        let p = &self.p[i];
+        // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane.
+        let side = first_entry(
+            rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]),
+            -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
+            -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
+        );
+        // Cover, eq (3): gap (H − σ/2) − z(τ).
+        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * self.g);
+        let mut best = (p.t + side, SIDE_WALL);
+        if p.t + cover < best.0 {
+            best = (p.t + cover, COVER);
+        }
+        // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps.
+        let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
+        let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
+        if plate < best.0 {
+            best = (plate, SONOTRODE);
+        }
+        best
+    }
+
+    /// Earliest collision of i with the spheres in one cell, folded into `best`.
+    #[inline(always)]
+    fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32)) {
+        let mut k = self.grid.first(cell);
+        while k != NIL {
+            if k as usize != i {
+                let t = self.pair_time(i, k as usize);
+                if t < best.0 {
+                    *best = (t, k, self.p[k as usize].count);
+                }
+            }
+            k = self.grid.after(k);
+        }
+    }
+
+    /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
+    fn predict(&mut self, i: usize) {
+        let (tw, w) = self.wall_time(i);
+        let mut best = (tw, w, 0u32);
+        let st = self.grid.stencil(self.ucell[i]);
+        for &z in &st[2] {
+            if z < 0 {
+                continue;
+            }
+            for &y in &st[1] {
+                if y < 0 {
+                    continue;
+                }
+                for &x in &st[0] {
+                    if x >= 0 {
+                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best);
+                    }
+                }
+            }
+        }
+        let s = &mut self.slot[i];
+        s.t_event = best.0.max(self.time);
+        s.partner = best.1;
+        s.partner_count = best.2;
+        self.update_crossing(i);
+    }
+
+    /// Recomputes when sphere i leaves its cell, and its calendar entry.
+    ///
+    /// Unlike contacts, cell exits are solved from the current time, not from the sphere's
+    /// time stamp: since its stamp a sphere may well have left and re-entered through the
+    /// same face, which the overlap rule of [`first_entry`] would mistake for a crossing
+    /// now. Exits only decide which cells are scanned, never when a collision happens, so
+    /// this keeps every collision time a pure function of the lazy states.
+    fn update_crossing(&mut self, i: usize) {
+        let p = &self.p[i];
+        let (r, v) = free_flight(p.r, p.v, self.g, self.time - p.t);
+        let c = self.ucell[i];
+        let mut best = (f64::INFINITY, 0u8);
+        for a in 0..3 {
+            let lo = self.grid.lower(a, c[a]);
+            let hi = self.grid.lower(a, c[a] + 1);
+            let acc = if a == 2 { -self.g } else { 0.0 };
+            // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
+            if !self.grid.is_outer_face(a, c[a], -1) {
+                let t = first_entry(r[a] - lo, v[a], 0.5 * acc);
+                if t < best.0 {
+                    best = (t, 2 * a as u8);
+                }
+            }
+            if !self.grid.is_outer_face(a, c[a], 1) {
+                let t = first_entry(hi - r[a], -v[a], -0.5 * acc);
+                if t < best.0 {
+                    best = (t, 2 * a as u8 + 1);
+                }
+            }
+        }
+        let t_cross = self.time + best.0;
+        let s = &mut self.slot[i];
+        s.t_cross = t_cross;
+        s.face = best.1;
+        self.cal.set(i, s.t_event.min(t_cross));
+    }
+
+    fn process<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
+        let s = self.slot[i];
+        if s.t_cross <= s.t_event {
+            self.cross(i, s.face);
+            return;
+        }
+        match s.partner {
+            SIDE_WALL => self.collide_wall(i, t, EventKind::SideWall, sink),
+            COVER => self.collide_wall(i, t, EventKind::Cover, sink),
+            SONOTRODE => self.collide_wall(i, t, EventKind::Sonotrode, sink),
+            NO_PARTNER => unreachable!("an entry with no partner has an infinite time"),
+            j => {
+                if self.p[j as usize].count != s.partner_count {
+                    self.counters.stale += 1;
+                    self.predict(i);
+                } else {
+                    self.collide_pair(i, j as usize, t, sink);
+                }
+            }
+        }
+    }
+
+    /// Moves sphere i into the neighbouring cell through `face`, and scans the 9 cells that
+    /// have just become adjacent.
+    fn cross(&mut self, i: usize, face: u8) {
+        self.counters.crossings += 1;
+        let a = (face / 2) as usize;
+        let dir = if face % 2 == 0 { -1 } else { 1 };
+        let old = self.p[i].cell as usize;
+        self.ucell[i][a] += dir;
+        let c = self.ucell[i];
+        let new = self.grid.index(c).expect("crossing stays inside the grid");
+        self.grid.remove(old, i as u32);
+        self.grid.insert(new, i as u32);
+        self.p[i].cell = new as u32;
+        let s = self.slot[i];
+        let mut best = (s.t_event, s.partner, s.partner_count);
+        // The stencil of the new cell, with axis a narrowed to the layer ahead.
+        let mut st = self.grid.stencil(c);
+        let ahead = st[a][(1 + dir) as usize];
+        st[a] = [ahead, -1, -1];
+        for &z in &st[2] {
+            if z < 0 {
+                continue;
+            }
+            for &y in &st[1] {
+                if y < 0 {
+                    continue;
+                }
+                for &x in &st[0] {
+                    if x >= 0 {
+                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best);
+                    }
+                }
+            }
+        }
+        let s = &mut self.slot[i];
+        s.t_event = best.0.max(self.time);
+        s.partner = best.1;
+        s.partner_count = best.2;
+        self.update_crossing(i);
+    }
+
+    /// Brings sphere i's lazy state to time t.
+    #[inline]
+    fn advance(&mut self, i: usize, t: f64) {
+        let p = &mut self.p[i];
+        let (r, v) = free_flight(p.r, p.v, self.g, t - p.t);
+        p.r = r;
+        p.v = v;
+        p.t = t;
+    }
+
+    /// Whether the TC model makes a collision at t of these spheres elastic.
+    #[inline]
+    fn regularise(&self, t: f64, i: usize, j: Option<usize>) -> bool {
+        self.tc > 0.0 && (t - self.last[i] < self.tc || j.is_some_and(|j| t - self.last[j] < self.tc))
+    }
+
+    /// Normal and tangential restitution for an impact of normal speed `vn` on `kind`.
+    #[inline]
+    fn coefficients(&self, kind: EventKind, vn: f64, regularised: bool) -> (f64, f64) {
+        if regularised {
+            (1.0, 1.0)
+        } else {
+            let s = &self.surfaces[kind as usize];
+            (s.normal(vn), s.tangential())
+        }
+    }
+
+    /// Eq (4) with tangential restitution, for equal masses: with n̂ from i to j and the
+    /// relative velocity u = v_i − v_j, u_n = u·n̂ > 0 when approaching,
+    ///
+    /// Δv_i = −(1 + c)/2 u_n n̂ − (1 − c_T)/2 (u − u_n n̂),   Δv_j = −Δv_i.
+    fn collide_pair<S: EventSink + ?Sized>(&mut self, i: usize, j: usize, t: f64, sink: &mut S) {
+        let (i, j) = if i < j { (i, j) } else { (j, i) };
+        self.advance(i, t);
+        self.advance(j, t);
+        let (vi0, vj0) = (self.p[i].v, self.p[j].v);
+        let mut d = sub(self.p[j].r, self.p[i].r);
+        self.min_image(&mut d);
+        let dist = dot(d, d).sqrt();
+        let sigma = 2.0 * self.half_sigma;
+        self.note_overlap((sigma - dist) / sigma);
+        let n = d.map(|x| x / dist);
+        let u = sub(vi0, vj0);
+        let un = dot(u, n);
+        if un <= 0.0 {
+            self.counters.grazing += 1;
+            self.predict(i);
+            self.predict(j);
+            return;
+        }
+        let regularised = self.regularise(t, i, Some(j));
+        let (c, ct) = self.coefficients(EventKind::Pair, un, regularised);
+        let mut dv = [0.0; 3];
+        for a in 0..3 {
+            let ut = u[a] - un * n[a];
+            dv[a] = -0.5 * (1.0 + c) * un * n[a] - 0.5 * (1.0 - ct) * ut;
+        }
+        for a in 0..3 {
+            self.p[i].v[a] += dv[a];
+            self.p[j].v[a] -= dv[a];
+        }
+        // (r_i − r_j)·Δv_i = −d·Δv_i.
+        self.counters.pair_virial_m2_s -= dot(d, dv);
+        self.finish(EventKind::Pair, regularised, c, t, i, Some(j), vi0, vj0, 0.0, sink);
+    }
+
+    /// Eqs (1)–(3) with tangential restitution for a static or vertically moving wall.
+    fn collide_wall<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, kind: EventKind, sink: &mut S) {
+        self.advance(i, t);
+        let v0 = self.p[i].v;
+        let r = self.p[i].r;
+        let sigma = 2.0 * self.half_sigma;
+        // Outward unit normal of the wall at the contact, and the wall's velocity along it.
+        let (n, wall_v, gap) = match (kind, self.walls) {
+            (EventKind::SideWall, Walls::Chamber { rw2, .. }) => {
+                let rho = (r[0] * r[0] + r[1] * r[1]).sqrt();
+                ([r[0] / rho, r[1] / rho, 0.0], 0.0, rw2.sqrt() - rho)
+            }
+            (EventKind::Cover, Walls::Chamber { cover_z, .. }) => ([0.0, 0.0, 1.0], 0.0, cover_z - r[2]),
+            (EventKind::Sonotrode, _) => {
+                let (s, vs) = self.plate.motion(t);
+                ([0.0, 0.0, -1.0], -vs, r[2] - self.half_sigma - s)
+            }
+            _ => unreachable!("wall events only arise in the chamber"),
+        };
+        self.note_overlap(-gap / sigma);
+        // Normal approach speed relative to the wall, > 0 when approaching.
+        let vn = dot(v0, n) - wall_v;
+        if vn <= 0.0 {
+            self.counters.grazing += 1;
+            self.predict(i);
+            return;
+        }
+        let regularised = self.regularise(t, i, None);
+        let (c, ct) = self.coefficients(kind, vn, regularised);
+        // v' = v − (1 + c) v_n n̂ − (1 − c_T) v_t, with v_t = v − (v·n̂) n̂ the tangential part
+        // (the walls do not move tangentially).
+        let vdn = dot(v0, n);
+        let mut v = [0.0; 3];
+        for a in 0..3 {
+            let vt = v0[a] - vdn * n[a];
+            v[a] = v0[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
+        }
+        self.p[i].v = v;
+        let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
+        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], plate_v, sink);
+    }
+
+    #[inline]
+    fn note_overlap(&mut self, overlap: f64) {
+        if overlap > self.counters.max_overlap_sigma {
+            self.counters.max_overlap_sigma = overlap;
+        }
+    }
+
+    /// Book-keeping shared by all collisions: counters, TC clocks, the sink, re-prediction.
+    #[allow(clippy::too_many_arguments)]
+    fn finish<S: EventSink + ?Sized>(
+        &mut self,
+        kind: EventKind,
+        regularised: bool,
+        c: f64,
+        t: f64,
+        i: usize,
+        j: Option<usize>,
+        vi0: [f64; 3],
+        vj0: [f64; 3],
+        wall_velocity: f64,
+        sink: &mut S,
+    ) {
+        self.counters.collisions[kind as usize] += 1;
+        self.counters.regularised += regularised as u64;
+        self.p[i].count = self.p[i].count.wrapping_add(1);
+        self.last[i] = t;
+        let after_i = State { r: self.p[i].r, v: self.p[i].v };
+        let after_j = match j {
+            Some(j) => {
+                self.p[j].count = self.p[j].count.wrapping_add(1);
+                self.last[j] = t;
+                State { r: self.p[j].r, v: self.p[j].v }
+            }
+            None => after_i,
+        };
+        sink.collision(&Collision {
+            time: t,
+            kind,
+            i: i as u32,
+            j: j.map_or(u32::MAX, |j| j as u32),
+            regularised,
+            restitution: c,
+            v_i_before: vi0,
+            v_j_before: vj0,
+            after_i,
+            after_j,
+            wall_velocity,
+        });
+        self.predict(i);
+        if let Some(j) = j {
+            self.predict(j);
+        }
+    }
+}
+
+#[cfg(test)]
+mod debug_tests {
+    use super::*;
+    use crate::config::*;
+
+    #[test]
+    fn dbg_stall() {
+        let steel = Surface::Constant { c: 0.91, tangential: 1.0 };
+        let config = Config {
+            domain: Domain::Chamber { radius_m: 0.035, height_m: 0.040 },
+            shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0 },
+            gravity: Gravity::default(),
+            sonotrode: Sonotrode::default(),
+            restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: Surface::ELASTIC },
+            collapse: Collapse::default(),
+            initial: Initial::default(),
+            run: Run { seed: 1, duration_s: 0.01, warmup_s: 0.0 },
+        };
+        let mut sim = Simulation::new(&config).unwrap();
+        let r = sim.run_until(0.013041493126136276 * (1.0 - 1e-12), &mut ());
+        println!("{r:?}");
+        for _ in 0..10 {
+            let (i, t) = sim.cal.next();
+            let s = sim.slot[i];
+            let p = sim.p[i];
+            println!("i={i} t={t:e} slot={s:?} p={p:?} ucell={:?} n={:?} plate={:?}", sim.ucell[i], sim.grid.n, sim.plate.motion(t));
+            sim.time = t;
+            sim.process(i, t, &mut ());
+        }
+    }
+}

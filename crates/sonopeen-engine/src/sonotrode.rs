@@ -1,0 +1,304 @@
+//! The vibrating bottom wall and exact prediction of a sphere's next contact with it.
+//!
+//! The sonotrode's surface is the plane z = s(t). Both waveforms move between −A and +A
+//! and are cut at their extrema into *ramps* (half periods) `k`, on which
+//! θ = 2π f t + φ runs from kπ to (k + 1)π:
+//!
+//! - `triangle` (the paper's symmetric saw-tooth, §2.1): on ramp k, s = ∓A ± 4Af (t − t_k),
+//!   rising on even ramps, falling on odd ones. The gap to a sphere on its parabola is a
+//!   quadratic on each ramp, solved exactly.
+//! - `sine`: s = −A cos θ. On each ramp s''' = −Aω³ sin θ has a fixed sign, so the gap's
+//!   second derivative is monotone; splitting the ramp at the roots of g'' and then g'
+//!   leaves pieces on which the gap is monotone, where bisection is guaranteed to find
+//!   the first root to the last bit.
+//!
+//! Contacts are only possible while the sphere's centre is inside the *band* the plate
+//! sweeps, z ≤ σ/2 + A. The predictor jumps straight to the band by solving the parabola,
+//! then walks ramps only while the sphere is inside it. A flying sphere therefore costs
+//! no event, and no work, per vibration period.
+
+use crate::config::{Sonotrode, Waveform};
+use crate::math::first_entry;
+
+/// The sonotrode's motion, with the constants the predictor needs.
+#[derive(Clone, Copy, Debug)]
+pub struct Plate {
+    amplitude: f64,
+    frequency: f64,
+    /// φ / 2π.
+    phase_cycles: f64,
+    waveform: Waveform,
+    /// ω = 2π f.
+    omega: f64,
+}
+
+/// A sphere's vertical motion: z(t) = z + vz (t − t0) − ½ g (t − t0)².
+#[derive(Clone, Copy, Debug)]
+pub struct Vertical {
+    pub z: f64,
+    pub vz: f64,
+    pub t0: f64,
+    pub g: f64,
+}
+
+impl Vertical {
+    #[inline(always)]
+    fn at(&self, t: f64) -> (f64, f64) {
+        let dt = t - self.t0;
+        (self.z + (self.vz - 0.5 * self.g * dt) * dt, self.vz - self.g * dt)
+    }
+}
+
+/// Guard against an endless ramp walk; a sphere inside the band meets the plate within
+/// one period, so this is never reached by a consistent state.
+const MAX_RAMPS: usize = 1 << 20;
+
+impl Plate {
+    pub fn new(s: &Sonotrode) -> Plate {
+        Plate {
+            amplitude: s.amplitude_m,
+            frequency: s.frequency_hz,
+            phase_cycles: s.phase_rad / std::f64::consts::TAU,
+            waveform: s.waveform,
+            omega: std::f64::consts::TAU * s.frequency_hz,
+        }
+    }
+
+    /// True when the plate does not move (A = 0): a static floor at z = 0.
+    pub fn is_static(&self) -> bool {
+        self.amplitude == 0.0
+    }
+
+    /// The stroke amplitude A, m.
+    pub fn amplitude(&self) -> f64 {
+        self.amplitude
+    }
+
+    /// Start time of ramp k: t_k = (k/2 − φ/2π) / f.
+    #[inline]
+    pub fn ramp_start(&self, k: i64) -> f64 {
+        (k as f64 * 0.5 - self.phase_cycles) / self.frequency
+    }
+
+    /// The ramp containing t, defined so that `ramp_index(ramp_start(k)) == k` exactly:
+    /// the unique k with t_k ≤ t < t_{k+1}, in the same arithmetic as [`Plate::ramp_start`].
+    #[inline]
+    pub fn ramp_index(&self, t: f64) -> i64 {
+        let mut k = (2.0 * (self.frequency * t + self.phase_cycles)).floor() as i64;
+        while self.ramp_start(k) > t {
+            k -= 1;
+        }
+        while self.ramp_start(k + 1) <= t {
+            k += 1;
+        }
+        k
+    }
+
+    /// Height s(t) and velocity s'(t) of the plate at time t.
+    pub fn motion(&self, t: f64) -> (f64, f64) {
+        if self.is_static() {
+            return (0.0, 0.0);
+        }
+        match self.waveform {
+            Waveform::Triangle => {
+                let k = self.ramp_index(t);
+                self.triangle_on_ramp(k, t)
+            }
+            Waveform::Sine => {
+                let th = self.omega * t + self.phase_cycles * std::f64::consts::TAU;
+                (-self.amplitude * th.cos(), self.amplitude * self.omega * th.sin())
+            }
+        }
+    }
+
+    /// Triangle wave on ramp k: s = s_k + v_k (t − t_k) with s_k = ∓A and v_k = ±4Af.
+    #[inline]
+    fn triangle_on_ramp(&self, k: i64, t: f64) -> (f64, f64) {
+        let speed = 4.0 * self.amplitude * self.frequency;
+        let (s0, v) = if k.rem_euclid(2) == 0 {
+            (-self.amplitude, speed)
+        } else {
+            (self.amplitude, -speed)
+        };
+        (s0 + v * (t - self.ramp_start(k)), v)
+    }
+
+    /// The first time ≥ `t_from` at which a sphere of radius `half_sigma` on the vertical
+    /// motion `p` touches the plate while approaching it; `f64::INFINITY` if never.
+    pub fn next_contact(&self, p: &Vertical, half_sigma: f64, t_from: f64) -> f64 {
+        if self.is_static() {
+            let (z, vz) = p.at(t_from);
+            return t_from + first_entry(z - half_sigma, vz, -0.5 * p.g);
+        }
+        let top = half_sigma + self.amplitude;
+        let mut t = t_from;
+        let mut k = self.ramp_index(t);
+        for _ in 0..MAX_RAMPS {
+            let (z, vz) = p.at(t);
+            if z > top {
+                // Above the band: fly straight to where the parabola re-enters it.
+                let dt = first_entry(z - top, vz, -0.5 * p.g);
+                if !dt.is_finite() {
+                    return f64::INFINITY;
+                }
+                t += dt;
+                k = self.ramp_index(t);
+            }
+            // Inside the band: walk ramps until contact or until the sphere leaves upward.
+            loop {
+                let t_end = self.ramp_start(k + 1);
+                let t_lo = t.max(self.ramp_start(k));
+                if let Some(hit) = self.contact_on_ramp(p, half_sigma, k, t_lo, t_end) {
+                    return hit;
+                }
+                t = t_end;
+                k += 1;
+                if p.at(t).0 > top {
+                    break;
+                }
+            }
+        }
+        f64::INFINITY
+    }
+
+    /// First contact on ramp k within [t_lo, t_end), if any.
+    fn contact_on_ramp(&self, p: &Vertical, half_sigma: f64, k: i64, t_lo: f64, t_end: f64) -> Option<f64> {
+        match self.waveform {
+            Waveform::Triangle => {
+                let (z, vz) = p.at(t_lo);
+                let (s, vs) = self.triangle_on_ramp(k, t_lo);
+                let dt = first_entry(z - half_sigma - s, vz - vs, -0.5 * p.g);
+                let hit = t_lo + dt;
+                (hit < t_end).then_some(hit)
+            }
+            Waveform::Sine => self.sine_contact(p, half_sigma, t_lo, t_end),
+        }
+    }
+
+    /// Guaranteed first root of the sine gap g(t) = z(t) − σ/2 + A cos θ on one ramp.
+    fn sine_contact(&self, p: &Vertical, half_sigma: f64, t_lo: f64, t_end: f64) -> Option<f64> {
+        let (a, w) = (self.amplitude, self.omega);
+        let ph = self.phase_cycles * std::f64::consts::TAU;
+        let gap = |t: f64| {
+            let (z, _) = p.at(t);
+            z - half_sigma + a * (w * t + ph).cos()
+        };
+        // g'(t) = vz(t) − Aω sin θ.
+        let d1 = |t: f64| p.at(t).1 - a * w * (w * t + ph).sin();
+        // g''(t) = −g − Aω² cos θ, monotone on a ramp.
+        let d2 = |t: f64| -p.g - a * w * w * (w * t + ph).cos();
+        let mut cuts = vec![t_lo];
+        if let Some(r) = bisect_sign_change(&d2, t_lo, t_end) {
+            cuts.push(r);
+        }
+        cuts.push(t_end);
+        let mut pieces = vec![t_lo];
+        for win in cuts.windows(2) {
+            if let Some(r) = bisect_sign_change(&d1, win[0], win[1]) {
+                pieces.push(r);
+            }
+            pieces.push(win[1]);
+        }
+        pieces.dedup();
+        // The gap is monotone on each piece.
+        for win in pieces.windows(2) {
+            let (lo, hi) = (win[0], win[1]);
+            let (g_lo, g_hi) = (gap(lo), gap(hi));
+            let decreasing = g_hi < g_lo || (g_hi == g_lo && d1(lo) < 0.0);
+            if !decreasing {
+                continue;
+            }
+            if g_lo <= 0.0 {
+                return (lo < t_end).then_some(lo);
+            }
+            if g_hi <= 0.0 {
+                let r = bisect_first_nonpositive(&gap, lo, hi);
+                return (r < t_end).then_some(r);
+            }
+        }
+        None
+    }
+}
+
+/// If the monotone function f changes sign strictly inside [lo, hi], its root.
+fn bisect_sign_change(f: &impl Fn(f64) -> f64, lo: f64, hi: f64) -> Option<f64> {
+    let (f_lo, f_hi) = (f(lo), f(hi));
+    if f_lo == 0.0 || f_hi == 0.0 || (f_lo > 0.0) == (f_hi > 0.0) {
+        return None;
+    }
+    let (mut lo, mut hi) = (lo, hi);
+    let lo_positive = f_lo > 0.0;
+    loop {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            return Some(hi);
+        }
+        if (f(mid) > 0.0) == lo_positive {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+}
+
+/// For f decreasing on [lo, hi] with f(lo) > 0 ≥ f(hi): the first representable t with
+/// f(t) ≤ 0.
+fn bisect_first_nonpositive(f: &impl Fn(f64) -> f64, lo: f64, hi: f64) -> f64 {
+    let (mut lo, mut hi) = (lo, hi);
+    loop {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            return hi;
+        }
+        if f(mid) > 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plate(w: Waveform) -> Plate {
+        Plate::new(&Sonotrode { amplitude_m: 25e-6, frequency_hz: 20e3, phase_rad: 0.3, waveform: w })
+    }
+
+    #[test]
+    fn ramp_index_is_consistent_with_ramp_start() {
+        let p = plate(Waveform::Triangle);
+        for k in -5..200_000i64 {
+            assert_eq!(p.ramp_index(p.ramp_start(k)), k);
+        }
+    }
+
+    #[test]
+    fn triangle_is_continuous_and_bounded() {
+        let p = plate(Waveform::Triangle);
+        for k in 0..1000 {
+            let t = p.ramp_start(k);
+            let (s, _) = p.motion(t);
+            let expect = if k % 2 == 0 { -25e-6 } else { 25e-6 };
+            assert!((s - expect).abs() < 1e-18);
+        }
+    }
+
+    #[test]
+    fn falling_sphere_meets_both_waveforms_where_the_plate_is() {
+        for w in [Waveform::Triangle, Waveform::Sine] {
+            let p = plate(w);
+            let v = Vertical { z: 0.01, vz: 0.0, t0: 0.0, g: 9.81 };
+            let t = p.next_contact(&v, 0.0015, 0.0);
+            assert!(t.is_finite());
+            let (z, vz) = v.at(t);
+            let (s, vs) = p.motion(t);
+            assert!((z - 0.0015 - s).abs() < 1e-15, "{w:?}: gap {}", z - 0.0015 - s);
+            assert!(vz - vs < 0.0, "approaching");
+            // Lower bound: it cannot touch before reaching the top of the band.
+            let t_top = ((0.01 - 0.0015 - 25e-6) * 2.0 / 9.81f64).sqrt();
+            assert!(t >= t_top - 1e-15);
+        }
+    }
+}
