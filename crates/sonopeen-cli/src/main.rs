@@ -61,7 +61,7 @@ pub struct RunArgs {
     #[command(flatten)]
     config: ConfigArgs,
     /// Simulated time to run after the warm-up, s (overrides run.duration_s).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Write a JSON summary of the run to this file.
     #[arg(long, value_name = "FILE")]

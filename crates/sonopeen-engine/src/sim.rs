@@ -763,34 +763,3 @@ impl Simulation {
     }
 }
 
-#[cfg(test)]
-mod debug_tests {
-    use super::*;
-    use crate::config::*;
-
-    #[test]
-    fn dbg_stall() {
-        let steel = Surface::Constant { c: 0.91, tangential: 1.0 };
-        let config = Config {
-            domain: Domain::Chamber { radius_m: 0.035, height_m: 0.040 },
-            shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0 },
-            gravity: Gravity::default(),
-            sonotrode: Sonotrode::default(),
-            restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: Surface::ELASTIC },
-            collapse: Collapse::default(),
-            initial: Initial::default(),
-            run: Run { seed: 1, duration_s: 0.01, warmup_s: 0.0 },
-        };
-        let mut sim = Simulation::new(&config).unwrap();
-        let r = sim.run_until(0.013041493126136276 * (1.0 - 1e-12), &mut ());
-        println!("{r:?}");
-        for _ in 0..10 {
-            let (i, t) = sim.cal.next();
-            let s = sim.slot[i];
-            let p = sim.p[i];
-            println!("i={i} t={t:e} slot={s:?} p={p:?} ucell={:?} n={:?} plate={:?}", sim.ucell[i], sim.grid.n, sim.plate.motion(t));
-            sim.time = t;
-            sim.process(i, t, &mut ());
-        }
-    }
-}

@@ -1,0 +1,70 @@
+//! The `sonopeen` binary as a user meets it: presets, a run with a summary, and clear
+//! errors with a non-zero exit for bad input.
+
+use std::process::Command;
+
+fn sonopeen(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sonopeen")).args(args).output().expect("runs");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+#[test]
+fn presets_are_listed() {
+    let (ok, out, _) = sonopeen(&["presets"]);
+    assert!(ok);
+    for name in ["sec3.1-cw1.00", "sec3.1-cw0.91", "sec3.1-cw0.60", "sec3.1-cw0.20", "sec3.1-all0.60"] {
+        assert!(out.contains(name), "{name} missing");
+    }
+    for n in [50, 200, 400, 600, 1000] {
+        assert!(out.contains(&format!("table1-n{n} ")), "table1-n{n} missing");
+    }
+}
+
+#[test]
+fn run_writes_a_summary_with_every_key() {
+    let dir = std::env::temp_dir().join(format!("sonopeen-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("summary.json");
+    let (ok, _, err) = sonopeen(&[
+        "run", "--preset", "table1-n200", "--set", "run.warmup_s=0.05", "--duration", "0.05", "--quiet",
+        "--summary", summary.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    for key in [
+        "events", "collisions", "regularised", "sim_time_s", "wall_time_s", "events_per_s", "kinetic_energy_start_j",
+        "kinetic_energy_end_j", "potential_energy_start_j", "potential_energy_end_j", "max_overlap_sigma",
+    ] {
+        assert!(json.get(key).is_some(), "summary lacks {key}");
+    }
+    for kind in ["pair", "side_wall", "cover", "sonotrode"] {
+        assert!(json["collisions"][kind].as_u64().is_some(), "collisions.{kind}");
+    }
+    assert_eq!(json["sim_time_s"].as_f64(), Some(0.05));
+    assert!(json["events"].as_u64().unwrap() > 0);
+    let total: u64 = ["pair", "side_wall", "cover", "sonotrode"].iter().map(|k| json["collisions"][k].as_u64().unwrap()).sum();
+    assert_eq!(total, json["events"].as_u64().unwrap());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["run", "--preset", "nope"], &["unknown preset `nope`", "table1-n1000"]),
+        (&["run", "--preset", "table1-n200", "--set", "restitution.side_wall.c0=1.5"], &["restitution.side_wall.c0", "1.5", "[0, 1]"]),
+        (&["run", "--preset", "table1-n200", "--set", "shot.count=100000"], &["shot.count", "100000", "at most"]),
+        (&["run", "--preset", "table1-n200", "--set", "shot.diameter_m=-1"], &["shot.diameter_m", "-1", "> 0"]),
+        (&["run", "--preset", "table1-n200", "--set", "shot.colour=1"], &["unknown field `colour`"]),
+        (&["run", "--preset", "table1-n200", "--set", "gravity"], &["bad override `gravity`"]),
+        (&["run", "--config", "/nonexistent/x.toml"], &["cannot read configuration file /nonexistent/x.toml"]),
+        (&["run", "--preset", "table1-n200", "--duration", "-1"], &["run.duration_s"]),
+    ];
+    for (args, needles) in cases {
+        let (ok, _, err) = sonopeen(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        for needle in *needles {
+            assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
+        }
+    }
+}
