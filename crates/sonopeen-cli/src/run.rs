@@ -121,6 +121,9 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     );
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)?;
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        }
         std::fs::write(path, json + "\n").with_context(|| format!("cannot write the summary to {}", path.display()))?;
     }
     Ok(())

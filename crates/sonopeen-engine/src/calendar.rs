@@ -1,76 +1,85 @@
 //! The event calendar: a complete binary tournament tree over the particles.
 //!
 //! Each particle owns exactly one entry, the time of its earliest predicted event. Leaf i
-//! holds particle i; every internal node holds whichever of its two children fires first,
-//! so the root is the next event of the whole system. Changing one particle's time
-//! replays the tournament along one root path: O(log N), with no allocation, no stale
-//! entries to skip and, unlike a binary heap, no positions to track.
+//! holds particle i; every internal node holds the (time, particle) of whichever of its two
+//! children fires first, so the root is the next event of the whole system. Changing one
+//! particle's time replays the tournament along one root path: O(log N), with no
+//! allocation and no stale entries to skip. Nodes store the time next to the index, so
+//! each level costs one comparison of adjacent memory rather than two indirect loads.
 //!
 //! Ties are broken by the smaller particle index, which makes the order of simultaneous
 //! events, and so the whole trajectory, deterministic.
+
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    time: f64,
+    index: u32,
+}
+
+impl Entry {
+    /// Whether `self` fires before `other` (earlier time, then smaller index).
+    #[inline(always)]
+    fn before(self, other: Entry) -> bool {
+        self.time < other.time || (self.time == other.time && self.index < other.index)
+    }
+}
 
 /// Tournament tree of event times, one per particle.
 #[derive(Clone, Debug)]
 pub struct Calendar {
     /// Number of leaves, a power of two ≥ the number of particles.
     leaves: usize,
-    /// Event time of each particle; padding leaves hold +∞.
-    time: Vec<f64>,
-    /// `node[n]` is the winning particle of the subtree rooted at n (n ≥ 1; root = 1).
-    node: Vec<u32>,
+    /// `node[n]` is the winner of the subtree rooted at n (root = 1; leaves from `leaves`).
+    node: Vec<Entry>,
 }
 
 impl Calendar {
     /// A calendar for `n` particles, every time initially +∞.
     pub fn new(n: usize) -> Calendar {
         let leaves = n.max(1).next_power_of_two();
-        let time = vec![f64::INFINITY; leaves];
-        let mut node = vec![0u32; 2 * leaves];
+        let mut node = vec![Entry { time: f64::INFINITY, index: 0 }; 2 * leaves];
         for i in 0..leaves {
-            node[leaves + i] = i as u32;
+            node[leaves + i].index = i as u32;
         }
-        let mut cal = Calendar { leaves, time, node };
         for n in (1..leaves).rev() {
-            cal.node[n] = cal.winner(cal.node[2 * n], cal.node[2 * n + 1]);
+            let (l, r) = (node[2 * n], node[2 * n + 1]);
+            node[n] = if r.before(l) { r } else { l };
         }
-        cal
-    }
-
-    #[inline(always)]
-    fn winner(&self, a: u32, b: u32) -> u32 {
-        let (ta, tb) = (self.time[a as usize], self.time[b as usize]);
-        // a < b as indices in every call from the left/right children, so `<=` keeps the
-        // smaller index on ties.
-        if ta <= tb { a } else { b }
+        Calendar { leaves, node }
     }
 
     /// Sets particle i's event time.
     #[inline]
     pub fn set(&mut self, i: usize, t: f64) {
-        self.time[i] = t;
-        let mut n = (self.leaves + i) >> 1;
-        while n >= 1 {
-            let w = self.winner(self.node[2 * n], self.node[2 * n + 1]);
-            if self.node[n] == w && w as usize != i {
-                // The winner here was another particle and still is: nothing above changes.
-                break;
+        let mut n = self.leaves + i;
+        let mut win = Entry { time: t, index: i as u32 };
+        self.node[n] = win;
+        while n > 1 {
+            let sibling = self.node[n ^ 1];
+            if sibling.before(win) {
+                win = sibling;
             }
-            self.node[n] = w;
             n >>= 1;
+            let old = self.node[n];
+            if old.index == win.index && old.time == win.time && win.index != i as u32 {
+                // The winner here was another particle and still is: nothing above changes.
+                return;
+            }
+            self.node[n] = win;
         }
     }
 
     /// The particle whose event fires next, and its time.
     #[inline]
     pub fn next(&self) -> (usize, f64) {
-        let i = self.node[1] as usize;
-        (i, self.time[i])
+        let e = self.node[1];
+        (e.index as usize, e.time)
     }
 
     /// Particle i's event time.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
-        self.time[i]
+        self.node[self.leaves + i].time
     }
 }
 
@@ -87,12 +96,18 @@ mod tests {
         let mut t = vec![f64::INFINITY; n];
         for _ in 0..20_000 {
             let i = rng.random_range(0..n);
-            let v: f64 = if rng.random_bool(0.1) { f64::INFINITY } else { rng.random_range(0.0..10.0) };
+            let v: f64 = if rng.random_bool(0.1) {
+                f64::INFINITY
+            } else {
+                // Coarse values, so that ties happen.
+                rng.random_range(0..50) as f64
+            };
             t[i] = v;
             cal.set(i, v);
             let (j, tj) = cal.next();
             let m = t.iter().cloned().fold(f64::INFINITY, f64::min);
             assert_eq!(tj, m);
+            assert_eq!(cal.time(i), v);
             if m.is_finite() {
                 assert_eq!(t.iter().position(|&x| x == m).unwrap(), j, "ties go to the smaller index");
             }

@@ -1,5 +1,6 @@
-//! The neighbour grid: cubic-ish cells at least one diameter wide, each holding a doubly
-//! linked list of the spheres whose centres lie in it.
+//! The neighbour grid: cubic-ish cells at least one diameter wide, each holding the
+//! spheres whose centres lie in it in a small contiguous array (a scan touches one cache
+//! line per cell instead of chasing a linked list).
 //!
 //! With cells ≥ σ wide, two spheres can only touch if their cells are adjacent (27-cell
 //! stencil), so a sphere's prediction scans its own and the 26 surrounding cells, and a
@@ -23,9 +24,13 @@ pub struct Grid {
     pub width: [f64; 3],
     /// Periodic in all three axes (the validation box) or bounded (the chamber).
     pub periodic: bool,
-    head: Vec<u32>,
-    next: Vec<u32>,
-    prev: Vec<u32>,
+    /// Slots per cell.
+    cap: usize,
+    /// `members[cell * cap ..][..count[cell]]` are the spheres in `cell`.
+    members: Vec<u32>,
+    count: Vec<u32>,
+    /// Each sphere's slot within its cell.
+    slot: Vec<u32>,
 }
 
 impl Grid {
@@ -38,15 +43,32 @@ impl Grid {
             width[a] = extent[a] / n[a] as f64;
         }
         let cells = (n[0] * n[1] * n[2]) as usize;
+        // Centres at least σ apart in a w × w × w cell: at most ~√2 (w/σ + 1)³ of them
+        // (the fcc packing density applied to the cell grown by σ/2 on every side).
+        let ratio = width.iter().cloned().fold(0.0, f64::max) / min_width;
+        let cap = ((std::f64::consts::SQRT_2 * (ratio + 1.0).powi(3)).ceil() as usize).clamp(4, particles.max(4));
         Grid {
             n,
             origin,
             width,
             periodic,
-            head: vec![NIL; cells],
-            next: vec![NIL; particles],
-            prev: vec![NIL; particles],
+            cap,
+            members: vec![NIL; cells * cap],
+            count: vec![0; cells],
+            slot: vec![0; particles],
         }
+    }
+
+    /// Doubles the slots per cell (only reached if overlapping spheres pile up in a cell).
+    fn grow(&mut self) {
+        let cap = 2 * self.cap;
+        let mut members = vec![NIL; self.count.len() * cap];
+        for c in 0..self.count.len() {
+            let n = self.count[c] as usize;
+            members[c * cap..c * cap + n].copy_from_slice(&self.members[c * self.cap..c * self.cap + n]);
+        }
+        self.members = members;
+        self.cap = cap;
     }
 
     /// Lower bound of cell coordinate `c` along axis `a`: origin + c w. The upper bound of
@@ -123,34 +145,29 @@ impl Grid {
     }
 
     pub fn insert(&mut self, cell: usize, p: u32) {
-        let h = self.head[cell];
-        self.next[p as usize] = h;
-        self.prev[p as usize] = NIL;
-        if h != NIL {
-            self.prev[h as usize] = p;
+        if self.count[cell] as usize == self.cap {
+            self.grow();
         }
-        self.head[cell] = p;
+        let k = self.count[cell];
+        self.members[cell * self.cap + k as usize] = p;
+        self.slot[p as usize] = k;
+        self.count[cell] = k + 1;
     }
 
     pub fn remove(&mut self, cell: usize, p: u32) {
-        let (nx, pv) = (self.next[p as usize], self.prev[p as usize]);
-        if pv == NIL {
-            self.head[cell] = nx;
-        } else {
-            self.next[pv as usize] = nx;
-        }
-        if nx != NIL {
-            self.prev[nx as usize] = pv;
-        }
+        let k = self.slot[p as usize] as usize;
+        let last = self.count[cell] as usize - 1;
+        let moved = self.members[cell * self.cap + last];
+        self.members[cell * self.cap + k] = moved;
+        self.slot[moved as usize] = k as u32;
+        self.members[cell * self.cap + last] = NIL;
+        self.count[cell] = last as u32;
     }
 
+    /// The spheres in a cell.
     #[inline(always)]
-    pub fn first(&self, cell: usize) -> u32 {
-        self.head[cell]
-    }
-
-    #[inline(always)]
-    pub fn after(&self, p: u32) -> u32 {
-        self.next[p as usize]
+    pub fn members(&self, cell: usize) -> &[u32] {
+        let start = cell * self.cap;
+        &self.members[start..start + self.count[cell] as usize]
     }
 }

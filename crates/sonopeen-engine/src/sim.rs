@@ -24,7 +24,7 @@
 //! McNamara 1998) makes a collision elastic when either partner collided less than t_c ago.
 
 use crate::calendar::Calendar;
-use crate::cells::{Grid, NIL};
+use crate::cells::Grid;
 use crate::config::{Config, ConfigError, Domain, Surface};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
@@ -344,15 +344,13 @@ impl Simulation {
                 for dy in -1..=1 {
                     for dx in -1..=1 {
                         let Some(cell) = self.grid.index([c[0] + dx, c[1] + dy, c[2] + dz]) else { continue };
-                        let mut k = self.grid.first(cell);
-                        while k != NIL {
+                        for &k in self.grid.members(cell) {
                             if k as usize > i {
                                 let sk = self.state(k as usize, t);
                                 let mut d = sub(sk.r, si.r);
                                 self.min_image(&mut d);
                                 worst = worst.max((sigma - dot(d, d).sqrt()) / sigma);
                             }
-                            k = self.grid.after(k);
                         }
                     }
                 }
@@ -415,22 +413,31 @@ impl Simulation {
     }
 
     /// Time at which spheres i and k, on their current flights, first touch while
-    /// approaching: the gap |r_k − r_i + (v_k − v_i)τ|² − σ², solved from the later of their
-    /// two time stamps. Symmetric in i and k to the last bit.
+    /// approaching: the gap |d + v τ|² − σ² with d = r_k − r_i and v = v_k − v_i, solved from
+    /// the later of their two time stamps. Symmetric in i and k to the last bit.
+    ///
+    /// With f(τ) = c + 2bτ + aτ² (c = d² − σ², b = d·v, a = v²), contact needs b < 0 and a
+    /// non-negative reduced discriminant b² − ac, and comes first at τ = c / (−b + √(b² − ac)),
+    /// the cancellation-free form of the smaller root; an overlapping pair (c ≤ 0) that
+    /// approaches collides at once (τ = 0). This is [`first_entry`] for a convex gap,
+    /// written without branches: half of all candidate pairs recede, a coin toss that a
+    /// branch predictor loses, and this loop is the engine's hottest.
     #[inline(always)]
     fn pair_time(&self, i: usize, k: usize) -> f64 {
         let (pi, pk) = (&self.p[i], &self.p[k]);
-        let tr = pi.t.max(pk.t);
+        let tr = if pi.t > pk.t { pi.t } else { pk.t };
         let (ri, vi) = free_flight(pi.r, pi.v, self.g, tr - pi.t);
         let (rk, vk) = free_flight(pk.r, pk.v, self.g, tr - pk.t);
         let mut d = sub(rk, ri);
         self.min_image(&mut d);
         let v = sub(vk, vi);
         let b = dot(d, v);
-        if b >= 0.0 {
-            return f64::INFINITY;
-        }
-        tr + first_entry(dot(d, d) - self.sigma2, 2.0 * b, dot(v, v))
+        let c = dot(d, d) - self.sigma2;
+        let a = dot(v, v);
+        let disc = b * b - a * c;
+        let tau = c / (disc.max(0.0).sqrt() - b);
+        let tau = if c <= 0.0 { 0.0 } else { tau };
+        if b < 0.0 && disc >= 0.0 { tr + tau } else { f64::INFINITY }
     }
 
     /// Sphere i's earliest wall contact and which wall, from its own time stamp.
@@ -461,15 +468,13 @@ impl Simulation {
     /// Earliest collision of i with the spheres in one cell, folded into `best`.
     #[inline(always)]
     fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32)) {
-        let mut k = self.grid.first(cell);
-        while k != NIL {
+        for &k in self.grid.members(cell) {
             if k as usize != i {
                 let t = self.pair_time(i, k as usize);
                 if t < best.0 {
                     *best = (t, k, self.p[k as usize].count);
                 }
             }
-            k = self.grid.after(k);
         }
     }
 
