@@ -4,6 +4,7 @@
 //! (running it). See `sonopeen --help`.
 
 mod bench;
+mod recording;
 mod run;
 
 use clap::{Args, Parser, Subcommand};
@@ -25,15 +26,37 @@ enum Command {
     Config(ConfigArgs),
     /// Run a simulation.
     Run(RunArgs),
-    /// Measure the engine's speed on the reference workloads.
+    /// Describe a recording: configuration, duration, counts, size, completeness.
+    Info(InfoArgs),
+    /// Rewrite a recording cut off by a crash, with its summary section (like `mcap recover`).
+    Repair(RepairArgs),
+    /// Measure the engine's speed on the reference workloads, and the recording's cost.
     Bench(bench::BenchArgs),
+}
+
+#[derive(Args)]
+pub struct InfoArgs {
+    /// The recording.
+    file: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+pub struct RepairArgs {
+    /// The recording to repair (rewritten in place unless --out is given).
+    file: PathBuf,
+    /// Write the repaired recording here instead.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 /// Where the configuration comes from, and what to change in it.
 #[derive(Args, Clone)]
 pub struct ConfigArgs {
     /// A preset name (see `sonopeen presets`).
-    #[arg(long, conflicts_with = "config", required_unless_present = "config")]
+    #[arg(long, conflicts_with = "config")]
     preset: Option<String>,
     /// A TOML configuration file.
     #[arg(long)]
@@ -44,15 +67,15 @@ pub struct ConfigArgs {
 }
 
 impl ConfigArgs {
-    fn load(&self, extra: &[String]) -> Result<sonopeen_engine::Config, sonopeen_config::Error> {
+    fn load(&self, extra: &[String]) -> anyhow::Result<sonopeen_engine::Config> {
         let mut overrides = self.set.clone();
         overrides.extend_from_slice(extra);
         let source = match (&self.preset, &self.config) {
             (Some(name), _) => sonopeen_config::Source::Preset(name),
             (None, Some(path)) => sonopeen_config::Source::File(path),
-            (None, None) => unreachable!("clap requires one of --preset and --config"),
+            (None, None) => return Err(anyhow::anyhow!("give a configuration: --preset NAME (see `sonopeen presets`) or --config FILE")),
         };
-        sonopeen_config::load(source, &overrides)
+        Ok(sonopeen_config::load(source, &overrides)?)
     }
 }
 
@@ -66,6 +89,21 @@ pub struct RunArgs {
     /// Write a JSON summary of the run to this file.
     #[arg(long, value_name = "FILE")]
     summary: Option<PathBuf>,
+    /// Record to this MCAP file (default: out/<preset or config name>.mcap).
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "no_record")]
+    out: Option<PathBuf>,
+    /// Do not record (summary and progress only).
+    #[arg(long)]
+    no_record: bool,
+    /// Continue an interrupted recording from its last keyframe, in place.
+    #[arg(long, value_name = "FILE.mcap", conflicts_with_all = ["out", "no_record"])]
+    resume: Option<PathBuf>,
+    /// Simulated time between keyframes, s (default 0.25).
+    #[arg(long, value_name = "SECONDS")]
+    keyframe_interval: Option<f64>,
+    /// Simulated time between statistics messages, s (default 0.01).
+    #[arg(long, value_name = "SECONDS")]
+    stats_interval: Option<f64>,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -80,11 +118,10 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
-        Command::Config(args) => args
-            .load(&[])
-            .map(|c| print!("{}", sonopeen_config::to_toml(&c)))
-            .map_err(anyhow::Error::from),
+        Command::Config(args) => args.load(&[]).map(|c| print!("{}", sonopeen_config::to_toml(&c))),
         Command::Run(args) => run::run(&args),
+        Command::Info(args) => recording::info(&args),
+        Command::Repair(args) => recording::repair(&args),
         Command::Bench(args) => bench::bench(&args),
     };
     match result {

@@ -1,28 +1,33 @@
-//! `sonopeen run`: warm up, run, report.
+//! `sonopeen run`: warm up, run and record; or resume an interrupted recording.
 
 use crate::RunArgs;
-use anyhow::Context;
+use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use sonopeen_engine::{EventKind, Simulation};
+use sonopeen_engine::{Counters, EventKind, Simulation};
+use sonopeen_record::session::{self, Monitor};
+use sonopeen_record::RecorderOptions;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
 
-/// The JSON written by `--summary`.
+/// The JSON written by `--summary`. Counts cover the window after the warm-up.
 #[derive(Serialize)]
 pub struct Summary {
-    /// Collisions reported in the recorded window (after the warm-up).
+    /// Collisions in the window after the warm-up.
     pub events: u64,
     pub collisions: CollisionCounts,
     /// Collisions made elastic by the TC model.
     pub regularised: u64,
-    /// Simulated time of the recorded window, s.
+    /// Simulated time of the window, s.
     pub sim_time_s: f64,
     /// Warm-up simulated before it, s.
     pub warmup_s: f64,
-    /// Wall-clock time of the recorded window, s.
+    /// Wall-clock time of the window, s.
     pub wall_time_s: f64,
     pub events_per_s: f64,
-    /// Energies at the start (after the warm-up) and at the end of the recorded window, J.
+    /// Energies at the start (after the warm-up) and at the end of the window, J.
     pub kinetic_energy_start_j: f64,
     pub kinetic_energy_end_j: f64,
     pub potential_energy_start_j: f64,
@@ -31,6 +36,11 @@ pub struct Summary {
     pub max_overlap_sigma: f64,
     pub cell_crossings: u64,
     pub stale_events: u64,
+    /// The recording, if one was written (it holds the warm-up too).
+    pub recording: Option<PathBuf>,
+    pub recording_bytes: Option<u64>,
+    /// True if the run was interrupted before its end.
+    pub interrupted: bool,
 }
 
 #[derive(Serialize)]
@@ -41,73 +51,144 @@ pub struct CollisionCounts {
     pub sonotrode: u64,
 }
 
-pub fn run(args: &RunArgs) -> anyhow::Result<()> {
-    let mut extra = Vec::new();
-    if let Some(d) = args.duration {
-        extra.push(format!("run.duration_s={d:e}"));
+/// Progress bar, Ctrl-C, and the start of the measured window.
+struct Cli {
+    bar: ProgressBar,
+    start: f64,
+    end: f64,
+    wall: Instant,
+    stop: Arc<AtomicBool>,
+    window: Option<(Counters, f64, f64, Instant)>,
+}
+
+impl Monitor for Cli {
+    fn progress(&mut self, sim: &Simulation) {
+        let elapsed = self.wall.elapsed().as_secs_f64().max(1e-9);
+        self.bar.set_position(((sim.time() - self.start) / (self.end - self.start).max(1e-300) * 1e6) as u64);
+        self.bar.set_message(format!(
+            "t = {:.4} / {:.4} s{}, {:.2} M collisions/s",
+            sim.time(),
+            self.end,
+            if sim.time() < sim.config().run.warmup_s { " (warm-up)" } else { "" },
+            sim.counters().total() as f64 / elapsed / 1e6
+        ));
     }
-    let config = args.config.load(&extra)?;
-    let mut sim = Simulation::new(&config)?;
-    let warmup = config.run.warmup_s;
-    let end = warmup + config.run.duration_s;
 
-    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {wide_bar} {msg} ETA {eta}",
-        )
-        .expect("static template"),
-    );
-    let total = end.max(f64::MIN_POSITIVE);
-    let step = (total / 2000.0).max(1e-4);
-    let advance = |sim: &mut Simulation, to: f64, bar: &ProgressBar, t0: Instant, phase: &str| -> anyhow::Result<()> {
-        while sim.time() < to {
-            let next = (sim.time() + step).min(to);
-            sim.run_until(next, &mut ())?;
-            let elapsed = t0.elapsed().as_secs_f64().max(1e-9);
-            bar.set_position((sim.time() / total * 1e6) as u64);
-            bar.set_message(format!(
-                "{phase} t = {:.4} / {:.4} s, {:.2} M events/s",
-                sim.time(),
-                end,
-                sim.counters().total() as f64 / elapsed / 1e6
-            ));
-        }
-        Ok(())
+    fn warmup_done(&mut self, sim: &Simulation) {
+        self.window = Some((sim.counters().clone(), sim.kinetic_energy(), sim.potential_energy(), Instant::now()));
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+}
+
+/// The default recording path: `out/<preset or config name>.mcap`.
+fn default_out(args: &RunArgs) -> PathBuf {
+    let name = match (&args.config.preset, &args.config.config) {
+        (Some(p), _) => p.clone(),
+        (None, Some(c)) => c.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into()),
+        _ => "run".into(),
     };
-    let t0 = Instant::now();
-    advance(&mut sim, warmup, &bar, t0, "warm-up").context("during the warm-up")?;
-    sim.reset_counters();
-    let (ke0, pe0) = (sim.kinetic_energy(), sim.potential_energy());
-    let t1 = Instant::now();
-    advance(&mut sim, end, &bar, t1, "run").context("during the run")?;
-    let wall = t1.elapsed().as_secs_f64();
-    bar.finish_and_clear();
+    PathBuf::from("out").join(format!("{name}.mcap"))
+}
 
-    let c = sim.counters().clone();
+pub fn run(args: &RunArgs) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    // Ctrl-C: stop at the next step, write a keyframe and finish the file.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
+    bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg} ETA {eta}").expect("static template"));
+
+    let (sim, outcome, out, cli) = if let Some(file) = &args.resume {
+        if args.duration.is_some() || args.config.preset.is_some() || args.config.config.is_some() || !args.config.set.is_empty() {
+            bail!("--resume takes the configuration from the recording; drop --preset, --config, --set and --duration");
+        }
+        let rec = sonopeen_record::Recording::open(file)?;
+        if let Some(w) = rec.warning() {
+            eprintln!("warning: {w}");
+        }
+        let end = rec.config().run.warmup_s + rec.config().run.duration_s;
+        let last = rec.keyframes().filter_map(Result::ok).last().map(|k| k.time);
+        drop(rec);
+        eprintln!("resuming {} from its keyframe at t = {} s", file.display(), last.unwrap_or(0.0));
+        let mut cli = Cli { bar, start: last.unwrap_or(0.0), end, wall: Instant::now(), stop, window: None };
+        let (sim, outcome) = session::resume(file, (end / 1000.0).max(1e-6), &mut cli)?;
+        (sim, outcome, Some(file.clone()), cli)
+    } else {
+        let mut extra = Vec::new();
+        if let Some(d) = args.duration {
+            extra.push(format!("run.duration_s={d:e}"));
+        }
+        let config = args.config.load(&extra)?;
+        let mut options = RecorderOptions::default();
+        if let Some(k) = args.keyframe_interval {
+            options.keyframe_interval_s = k;
+        }
+        if let Some(s) = args.stats_interval {
+            options.stats_interval_s = s;
+        }
+        let end = config.run.warmup_s + config.run.duration_s;
+        let step = (end / 1000.0).max(1e-6);
+        let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
+        if args.no_record {
+            let mut sim = Simulation::new(&config)?;
+            let outcome = session::drive(&mut sim, None, &options, end, step, &mut cli)?;
+            (sim, outcome, None, cli)
+        } else {
+            let path = args.out.clone().unwrap_or_else(|| default_out(args));
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            }
+            let (sim, outcome) = session::record(&config, &path, &options, step, &mut cli)?;
+            (sim, outcome, Some(path), cli)
+        }
+    };
+    cli.bar.finish_and_clear();
+    report(args, &sim, &outcome, out.as_deref(), cli.window)
+}
+
+fn report(
+    args: &RunArgs,
+    sim: &Simulation,
+    outcome: &session::Outcome,
+    out: Option<&Path>,
+    window: Option<(Counters, f64, f64, Instant)>,
+) -> anyhow::Result<()> {
+    let warmup = sim.config().run.warmup_s;
+    let (c0, ke0, pe0, w0) =
+        window.unwrap_or_else(|| (sim.counters().clone(), sim.kinetic_energy(), sim.potential_energy(), Instant::now()));
+    let wall = w0.elapsed().as_secs_f64();
+    let c = sim.counters();
+    let d = |k: EventKind| c.of(k) - c0.of(k);
+    let events = c.total() - c0.total();
     let summary = Summary {
-        events: c.total(),
+        events,
         collisions: CollisionCounts {
-            pair: c.of(EventKind::Pair),
-            side_wall: c.of(EventKind::SideWall),
-            cover: c.of(EventKind::Cover),
-            sonotrode: c.of(EventKind::Sonotrode),
+            pair: d(EventKind::Pair),
+            side_wall: d(EventKind::SideWall),
+            cover: d(EventKind::Cover),
+            sonotrode: d(EventKind::Sonotrode),
         },
-        regularised: c.regularised,
-        sim_time_s: config.run.duration_s,
+        regularised: c.regularised - c0.regularised,
+        sim_time_s: (sim.time() - warmup.max(outcome.started_at)).max(0.0),
         warmup_s: warmup,
         wall_time_s: wall,
-        events_per_s: c.total() as f64 / wall.max(1e-9),
+        events_per_s: events as f64 / wall.max(1e-9),
         kinetic_energy_start_j: ke0,
         kinetic_energy_end_j: sim.kinetic_energy(),
         potential_energy_start_j: pe0,
         potential_energy_end_j: sim.potential_energy(),
         max_overlap_sigma: c.max_overlap_sigma.max(sim.max_overlap_now()),
-        cell_crossings: c.crossings,
-        stale_events: c.stale,
+        cell_crossings: c.crossings - c0.crossings,
+        stale_events: c.stale - c0.stale,
+        recording: out.map(Path::to_path_buf),
+        recording_bytes: out.and_then(|p| std::fs::metadata(p).ok()).map(|m| m.len()),
+        interrupted: outcome.interrupted,
     };
     eprintln!(
-        "{} collisions in {:.3} s simulated ({} pair, {} side wall, {} cover, {} sonotrode; {} regularised), \
+        "{} collisions in {:.3} s simulated after the warm-up ({} pair, {} side wall, {} cover, {} sonotrode; {} regularised), \
          {:.2} s wall, {:.3} M collisions/s",
         summary.events,
         summary.sim_time_s,
@@ -119,12 +200,22 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         wall,
         summary.events_per_s / 1e6
     );
+    if let Some(path) = out {
+        eprintln!("recorded to {} ({} bytes)", path.display(), summary.recording_bytes.unwrap_or(0));
+    }
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary)?;
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         }
         std::fs::write(path, json + "\n").with_context(|| format!("cannot write the summary to {}", path.display()))?;
+    }
+    if outcome.interrupted {
+        let file = out.map(|p| p.display().to_string()).unwrap_or_default();
+        if out.is_some() {
+            bail!("interrupted at t = {} s; the recording is complete up to there: continue with `sonopeen run --resume {file}`", sim.time());
+        }
+        bail!("interrupted at t = {} s", sim.time());
     }
     Ok(())
 }

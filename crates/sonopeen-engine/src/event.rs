@@ -60,12 +60,19 @@ pub struct Collision {
     pub j: u32,
     /// True when the TC model made this collision elastic.
     pub regularised: bool,
+    /// True for a predicted contact found not approaching when its time came (a round-off
+    /// grazing): no impulse was applied, but the spheres' lazy states were brought to this
+    /// time. Reported so that a replay stays exact; impact statistics skip these.
+    pub grazing: bool,
     /// Normal restitution applied (1 when regularised).
     pub restitution: f64,
     /// Velocity of sphere i just before the impact.
     pub v_i_before: [f64; 3],
     /// Velocity of sphere j just before the impact (zero for a wall).
     pub v_j_before: [f64; 3],
+    /// For a pair, the exact increment applied to sphere i's velocity (and subtracted from
+    /// j's): v_i' = v_i + Δv, v_j' = v_j − Δv, bit for bit. Zero for a wall.
+    pub delta_v: [f64; 3],
     /// State of sphere i just after.
     pub after_i: State,
     /// State of sphere j just after (equal to `after_i` for a wall).

@@ -229,7 +229,9 @@ impl Simulation {
             stall: (f64::NAN, 0),
         };
         for (i, s) in states.iter().enumerate() {
-            let c = sim.grid.coords_of(s.r);
+            // The cell of where the sphere is now, not of its (older) time stamp.
+            let (r_now, _) = free_flight(s.r, s.v, sim.g, time - s.t);
+            let c = sim.grid.coords_of(r_now);
             let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
             sim.grid.insert(cell as usize, i as u32);
             sim.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
@@ -283,6 +285,12 @@ impl Simulation {
     /// Zeroes the running totals (e.g. after a warm-up).
     pub fn reset_counters(&mut self) {
         self.counters = Counters::default();
+    }
+
+    /// Restores running totals saved with a keyframe, so that a resumed run reports what
+    /// the uninterrupted run would.
+    pub fn set_counters(&mut self, counters: Counters) {
+        self.counters = counters;
     }
 
     /// Time of the next event in the calendar (stale or not).
@@ -650,9 +658,7 @@ impl Simulation {
         let u = sub(vi0, vj0);
         let un = dot(u, n);
         if un <= 0.0 {
-            self.counters.grazing += 1;
-            self.predict(i);
-            self.predict(j);
+            self.grazed(EventKind::Pair, t, i, Some(j), vi0, vj0, 0.0, sink);
             return;
         }
         let regularised = self.regularise(t, i, Some(j));
@@ -668,7 +674,7 @@ impl Simulation {
         }
         // (r_i − r_j)·Δv_i = −d·Δv_i.
         self.counters.pair_virial_m2_s -= dot(d, dv);
-        self.finish(EventKind::Pair, regularised, c, t, i, Some(j), vi0, vj0, 0.0, sink);
+        self.finish(EventKind::Pair, regularised, c, t, i, Some(j), vi0, vj0, dv, 0.0, sink);
     }
 
     /// Eqs (1)–(3) with tangential restitution for a static or vertically moving wall.
@@ -694,8 +700,8 @@ impl Simulation {
         // Normal approach speed relative to the wall, > 0 when approaching.
         let vn = dot(v0, n) - wall_v;
         if vn <= 0.0 {
-            self.counters.grazing += 1;
-            self.predict(i);
+            let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
+            self.grazed(kind, t, i, None, v0, [0.0; 3], plate_v, sink);
             return;
         }
         let regularised = self.regularise(t, i, None);
@@ -710,7 +716,46 @@ impl Simulation {
         }
         self.p[i].v = v;
         let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
-        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], plate_v, sink);
+        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, sink);
+    }
+
+    /// A predicted contact that turned out not to approach: no impulse, no counter moved
+    /// (so no partner's prediction goes stale), but the advanced lazy states are reported
+    /// so that a replay follows them exactly.
+    #[allow(clippy::too_many_arguments)]
+    fn grazed<S: EventSink + ?Sized>(
+        &mut self,
+        kind: EventKind,
+        t: f64,
+        i: usize,
+        j: Option<usize>,
+        vi0: [f64; 3],
+        vj0: [f64; 3],
+        wall_velocity: f64,
+        sink: &mut S,
+    ) {
+        self.counters.grazing += 1;
+        let after_i = State { r: self.p[i].r, v: self.p[i].v };
+        let after_j = j.map_or(after_i, |j| State { r: self.p[j].r, v: self.p[j].v });
+        sink.collision(&Collision {
+            time: t,
+            kind,
+            i: i as u32,
+            j: j.map_or(u32::MAX, |j| j as u32),
+            regularised: false,
+            grazing: true,
+            restitution: 1.0,
+            v_i_before: vi0,
+            v_j_before: vj0,
+            delta_v: [0.0; 3],
+            after_i,
+            after_j,
+            wall_velocity,
+        });
+        self.predict(i);
+        if let Some(j) = j {
+            self.predict(j);
+        }
     }
 
     #[inline]
@@ -732,6 +777,7 @@ impl Simulation {
         j: Option<usize>,
         vi0: [f64; 3],
         vj0: [f64; 3],
+        delta_v: [f64; 3],
         wall_velocity: f64,
         sink: &mut S,
     ) {
@@ -754,9 +800,11 @@ impl Simulation {
             i: i as u32,
             j: j.map_or(u32::MAX, |j| j as u32),
             regularised,
+            grazing: false,
             restitution: c,
             v_i_before: vi0,
             v_j_before: vj0,
+            delta_v,
             after_i,
             after_j,
             wall_velocity,

@@ -1,0 +1,332 @@
+//! The record layouts of format version 1: the contract between the simulator and every
+//! analysis. `FORMAT.md` describes the same layouts for readers in other languages.
+//!
+//! Every record is a fixed-layout little-endian struct, byte-identical to the legacy
+//! (fixint, little-endian) bincode 1 serde encoding of the same struct: fields in
+//! declaration order, no padding, `f64`/`u64`/`u32` as 8/4 bytes, `u8` as 1 byte, `[T; n]`
+//! as n consecutive `T`, and a `Vec<T>` as a u64 length followed by its elements. The
+//! structs derive serde (so bincode can check the claim, see the tests) and bytemuck's
+//! `Pod` (so the hot path reads and writes them without copying field by field).
+
+use bytemuck::{Pod, Zeroable};
+use serde::{Deserialize, Serialize};
+use sonopeen_engine::{Collision, Counters, EventKind, LazyState};
+
+#[cfg(target_endian = "big")]
+compile_error!("sonopeen's recording format is little-endian and read zero-copy; big-endian hosts are not supported");
+
+/// Version of the recording format written by this crate.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Topic and schema of the collision channel.
+pub const COLLISIONS_TOPIC: &str = "/collisions";
+pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v1";
+/// Topic and schema of the keyframe channel.
+pub const KEYFRAMES_TOPIC: &str = "/keyframes";
+pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v1";
+/// Topic and schema of the run-statistics channel.
+pub const STATS_TOPIC: &str = "/stats";
+pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v1";
+/// Schema and message encoding name (MCAP's fields) for all channels.
+pub const ENCODING: &str = "sonopeen-bincode-le";
+/// Name of the MCAP metadata record holding the configuration.
+pub const METADATA_NAME: &str = "sonopeen";
+
+/// Flag bits of [`CollisionRecord::flags`].
+pub const FLAG_REGULARISED: u8 = 1;
+pub const FLAG_GRAZING: u8 = 2;
+
+/// One collision, 42 bytes.
+///
+/// Only what cannot be recomputed is stored. A sphere's position and velocity just before
+/// an event follow exactly from its previous state (the last keyframe or its last event) by
+/// free flight; the replay computes them with the engine's own arithmetic. After the event:
+/// - a wall hit stores the sphere's new velocity;
+/// - a pair stores Δv, the increment the engine added to v_i and subtracted from v_j
+///   (momentum conservation), so v_i' = v_i + Δv and v_j' = v_j − Δv bit for bit. That
+///   halves the record, and it is what lets a pair cost ~29 bytes once compressed.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct CollisionRecord {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// The sphere (for a pair, the smaller index).
+    pub i: u32,
+    /// The partner sphere, or `u32::MAX` for a wall.
+    pub j: u32,
+    /// 0 pair, 1 side wall, 2 cover, 3 sonotrode.
+    pub kind: u8,
+    /// Bit 0: made elastic by the TC model. Bit 1: grazing (no impulse).
+    pub flags: u8,
+    /// Wall: velocity of sphere i just after, m/s. Pair: Δv = v_i' − v_i = v_j − v_j', m/s.
+    pub v: [f64; 3],
+}
+
+/// Size of one encoded [`CollisionRecord`].
+pub const COLLISION_RECORD_LEN: usize = std::mem::size_of::<CollisionRecord>();
+
+impl CollisionRecord {
+    /// The record of an engine event.
+    pub fn from_event(e: &Collision) -> CollisionRecord {
+        CollisionRecord {
+            time_s: e.time,
+            i: e.i,
+            j: e.j,
+            kind: e.kind as u8,
+            flags: (e.regularised as u8) * FLAG_REGULARISED | (e.grazing as u8) * FLAG_GRAZING,
+            v: if e.kind == EventKind::Pair { e.delta_v } else { e.after_i.v },
+        }
+    }
+
+    /// The event kind, if the code is known.
+    pub fn event_kind(&self) -> Option<EventKind> {
+        EventKind::ALL.get(self.kind as usize).copied()
+    }
+}
+
+/// One sphere's lazy state in a keyframe, 64 bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct SphereRecord {
+    pub r: [f64; 3],
+    pub v: [f64; 3],
+    /// The sphere's own time stamp, s.
+    pub t: f64,
+    /// Its last collision, s (−∞ if none).
+    pub last_collision: f64,
+}
+
+impl From<LazyState> for SphereRecord {
+    fn from(s: LazyState) -> Self {
+        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision }
+    }
+}
+
+impl From<SphereRecord> for LazyState {
+    fn from(s: SphereRecord) -> Self {
+        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision }
+    }
+}
+
+/// The engine's physical running totals, 64 bytes. Its bookkeeping counts (cell
+/// crossings, stale calendar entries) are left out: they depend on the calendar's history,
+/// not on the trajectory, and would make a resumed recording differ from the original.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct CountersRecord {
+    /// Collisions by kind code.
+    pub collisions: [u64; 4],
+    pub regularised: u64,
+    pub grazing: u64,
+    pub pair_virial_m2_s: f64,
+    pub max_overlap_sigma: f64,
+}
+
+impl From<&Counters> for CountersRecord {
+    fn from(c: &Counters) -> Self {
+        CountersRecord {
+            collisions: c.collisions,
+            regularised: c.regularised,
+            grazing: c.grazing,
+            pair_virial_m2_s: c.pair_virial_m2_s,
+            max_overlap_sigma: c.max_overlap_sigma,
+        }
+    }
+}
+
+impl From<CountersRecord> for Counters {
+    fn from(c: CountersRecord) -> Self {
+        Counters {
+            collisions: c.collisions,
+            regularised: c.regularised,
+            crossings: 0,
+            stale: 0,
+            grazing: c.grazing,
+            pair_virial_m2_s: c.pair_virial_m2_s,
+            max_overlap_sigma: c.max_overlap_sigma,
+        }
+    }
+}
+
+/// The fixed part of a keyframe message, 80 bytes: followed by `spheres` × [`SphereRecord`].
+/// As a whole the message is the bincode encoding of
+/// `struct Keyframe { time_s: f64, counters: CountersRecord, spheres: Vec<SphereRecord> }`.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct KeyframeHeader {
+    pub time_s: f64,
+    pub counters: CountersRecord,
+    /// Number of sphere records that follow (the Vec's length prefix).
+    pub spheres: u64,
+}
+
+/// A periodic statistics message, 88 bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct StatsRecord {
+    pub time_s: f64,
+    pub kinetic_energy_j: f64,
+    pub potential_energy_j: f64,
+    pub counters: CountersRecord,
+}
+
+/// Human-readable layout descriptions, stored as each channel's MCAP schema.
+pub const COLLISIONS_SCHEMA_TEXT: &str = "\
+sonopeen.CollisionBlock.v1: a block of collisions in time order, little-endian, no padding.
+u64 count, then count records of 42 bytes:
+  f64 time_s; u32 i; u32 j (0xFFFFFFFF for a wall); u8 kind (0 pair, 1 side wall, 2 cover,
+  3 sonotrode); u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
+  f64 v[3]: for a wall, the velocity of i just after (m/s); for a pair, dv with
+  v_i' = v_i + dv and v_j' = v_j - dv.
+Positions and pre-impact velocities are not stored: they follow from each sphere's previous
+state by free flight, r(t) = r + v dt - g dt^2/2 z, v(t) = v - g dt z (dt = t - t_prev).
+Bincode 1 (legacy, fixint) of Vec<CollisionRecord>.";
+
+pub const KEYFRAMES_SCHEMA_TEXT: &str = "\
+sonopeen.Keyframe.v1: the full state of every sphere, little-endian, no padding.
+f64 time_s; counters (u64 collisions[4] by kind, u64 regularised, u64 grazing,
+f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 64 bytes:
+  f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s).
+A sphere's state at time T >= t is its free flight from (r, v, t). Bincode 1 of
+struct { time_s, counters, spheres: Vec<SphereRecord> }.";
+
+pub const STATS_SCHEMA_TEXT: &str = "\
+sonopeen.RunStats.v1: periodic run statistics, little-endian, no padding, 88 bytes.
+f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v1).";
+
+/// Appends a collision block message: u64 count, then the records.
+pub fn encode_block(records: &[CollisionRecord], out: &mut Vec<u8>) {
+    out.extend_from_slice(&(records.len() as u64).to_le_bytes());
+    out.extend_from_slice(bytemuck::cast_slice(records));
+}
+
+/// Why a message could not be decoded.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{what}: {why}")]
+pub struct DecodeError {
+    pub what: &'static str,
+    pub why: String,
+}
+
+fn length_prefixed(data: &[u8], what: &'static str, header: usize, item: usize) -> Result<usize, DecodeError> {
+    if data.len() < header {
+        return Err(DecodeError { what, why: format!("{} bytes, shorter than its {header}-byte header", data.len()) });
+    }
+    let n = u64::from_le_bytes(data[header - 8..header].try_into().expect("8 bytes"));
+    let expected = (n as u128) * item as u128 + header as u128;
+    if expected != data.len() as u128 {
+        return Err(DecodeError { what, why: format!("declares {n} records but holds {} bytes", data.len()) });
+    }
+    Ok(n as usize)
+}
+
+/// The records of a collision block, read unaligned without copying the block.
+pub fn decode_block(data: &[u8]) -> Result<impl ExactSizeIterator<Item = CollisionRecord> + '_, DecodeError> {
+    length_prefixed(data, "collision block", 8, COLLISION_RECORD_LEN)?;
+    Ok(data[8..].chunks_exact(COLLISION_RECORD_LEN).map(bytemuck::pod_read_unaligned))
+}
+
+/// Encodes a keyframe message.
+pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState]) -> Vec<u8> {
+    let header = KeyframeHeader { time_s, counters: counters.into(), spheres: spheres.len() as u64 };
+    let mut out = Vec::with_capacity(std::mem::size_of::<KeyframeHeader>() + 64 * spheres.len());
+    out.extend_from_slice(bytemuck::bytes_of(&header));
+    for s in spheres {
+        out.extend_from_slice(bytemuck::bytes_of(&SphereRecord::from(*s)));
+    }
+    out
+}
+
+/// Decodes a keyframe message.
+pub fn decode_keyframe(data: &[u8]) -> Result<(KeyframeHeader, Vec<LazyState>), DecodeError> {
+    let size = std::mem::size_of::<KeyframeHeader>();
+    length_prefixed(data, "keyframe", size, std::mem::size_of::<SphereRecord>())?;
+    let header: KeyframeHeader = bytemuck::pod_read_unaligned(&data[..size]);
+    let spheres = data[size..]
+        .chunks_exact(std::mem::size_of::<SphereRecord>())
+        .map(|c| LazyState::from(bytemuck::pod_read_unaligned::<SphereRecord>(c)))
+        .collect();
+    Ok((header, spheres))
+}
+
+/// Decodes a statistics message.
+pub fn decode_stats(data: &[u8]) -> Result<StatsRecord, DecodeError> {
+    if data.len() != std::mem::size_of::<StatsRecord>() {
+        return Err(DecodeError { what: "statistics", why: format!("{} bytes, expected 88", data.len()) });
+    }
+    Ok(bytemuck::pod_read_unaligned(data))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_have_the_documented_sizes() {
+        assert_eq!(COLLISION_RECORD_LEN, 42);
+        assert_eq!(std::mem::size_of::<SphereRecord>(), 64);
+        assert_eq!(std::mem::size_of::<CountersRecord>(), 64);
+        assert_eq!(std::mem::size_of::<KeyframeHeader>(), 80);
+        assert_eq!(std::mem::size_of::<StatsRecord>(), 88);
+    }
+
+    fn sample() -> CollisionRecord {
+        CollisionRecord { time_s: 1.25, i: 3, j: 9, kind: 0, flags: FLAG_REGULARISED, v: [0.5, -1.0, 2.0] }
+    }
+
+    /// The wire format is bincode 1's legacy encoding, checked with bincode itself.
+    #[test]
+    fn collision_block_is_bincode_legacy_encoding() {
+        let records = vec![sample(), CollisionRecord { kind: 2, j: u32::MAX, flags: 0, ..sample() }];
+        let mut ours = Vec::new();
+        encode_block(&records, &mut ours);
+        let theirs = bincode::serialize(&records).unwrap();
+        assert_eq!(ours, theirs);
+        let back: Vec<CollisionRecord> = bincode::deserialize(&ours).unwrap();
+        assert_eq!(back, records);
+        assert_eq!(decode_block(&theirs).unwrap().collect::<Vec<_>>(), records);
+    }
+
+    #[test]
+    fn keyframe_is_bincode_legacy_encoding() {
+        #[derive(Serialize)]
+        struct Keyframe {
+            time_s: f64,
+            counters: CountersRecord,
+            spheres: Vec<SphereRecord>,
+        }
+        let states = vec![
+            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY },
+            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7 },
+        ];
+        let mut counters = Counters::default();
+        counters.collisions = [1, 2, 3, 4];
+        counters.pair_virial_m2_s = 0.5;
+        let ours = encode_keyframe(2.0, &counters, &states);
+        let theirs = bincode::serialize(&Keyframe {
+            time_s: 2.0,
+            counters: (&counters).into(),
+            spheres: states.iter().map(|&s| s.into()).collect(),
+        })
+        .unwrap();
+        assert_eq!(ours, theirs);
+        let (header, back) = decode_keyframe(&ours).unwrap();
+        assert_eq!({ header.time_s }, 2.0);
+        assert_eq!(back, states);
+        let stats = StatsRecord { time_s: 1.0, kinetic_energy_j: 2.0, potential_energy_j: 3.0, counters: (&counters).into() };
+        assert_eq!(bytemuck::bytes_of(&stats), bincode::serialize(&stats).unwrap().as_slice());
+    }
+
+    #[test]
+    fn malformed_messages_are_errors() {
+        let mut block = Vec::new();
+        encode_block(&[sample()], &mut block);
+        assert!(decode_block(&block[..block.len() - 1]).is_err());
+        assert!(decode_block(&block[..4]).is_err());
+        let mut lying = block.clone();
+        lying[0] = 200;
+        assert!(decode_block(&lying).is_err());
+        assert!(decode_keyframe(&[0u8; 10]).is_err());
+        assert!(decode_stats(&[0u8; 3]).is_err());
+    }
+}

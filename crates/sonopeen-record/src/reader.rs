@@ -1,0 +1,647 @@
+//! Reading, seeking and replaying recordings.
+
+use crate::layout::*;
+use crate::writer::{nanos, Recorder, RecorderOptions, WriteError, COLLISIONS, KEYFRAMES, STATS};
+use memmap2::Mmap;
+use sonopeen_engine::math::free_flight;
+use sonopeen_engine::sonotrode::Plate;
+use sonopeen_engine::{Config, Counters, EventKind, LazyState, State};
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::path::{Path, PathBuf};
+
+/// Why a recording cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot open recording {path}: {source}")]
+    Open { path: PathBuf, source: std::io::Error },
+    #[error("{path} is empty: it is not a recording (was the run killed before it wrote anything?)")]
+    Empty { path: PathBuf },
+    #[error("{path} is not an MCAP file (its first bytes are not the MCAP magic)")]
+    NotMcap { path: PathBuf },
+    #[error("{path} is an MCAP file but not a sonopeen recording: {why}")]
+    NotSonopeen { path: PathBuf, why: String },
+    #[error(
+        "{path} uses recording format version {found}, newer than this sonopeen reads (version {FORMAT_VERSION}); \
+         upgrade sonopeen to read it"
+    )]
+    FutureVersion { path: PathBuf, found: u32 },
+    #[error("{path}: the configuration stored in the recording is invalid: {why}")]
+    BadConfig { path: PathBuf, why: String },
+    #[error("{path} is corrupt: {why}")]
+    Corrupt { path: PathBuf, why: String },
+    #[error("{path}: {why}")]
+    Resume { path: PathBuf, why: String },
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+/// A keyframe: every sphere's lazy state at one time, with the engine's counters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Keyframe {
+    pub time: f64,
+    pub counters: Counters,
+    pub spheres: Vec<LazyState>,
+}
+
+/// One message, decoded.
+enum Item {
+    Block(Vec<u8>),
+    Keyframe(Keyframe),
+    Stats(StatsRecord),
+}
+
+/// An open recording (memory-mapped: nothing is read until asked for).
+pub struct Recording {
+    path: PathBuf,
+    map: Mmap,
+    config: Config,
+    metadata: BTreeMap<String, String>,
+    summary: Option<mcap::Summary>,
+}
+
+/// What `sonopeen info` reports.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RecordingInfo {
+    pub path: PathBuf,
+    pub complete: bool,
+    pub file_bytes: u64,
+    pub software_version: String,
+    pub format_version: u32,
+    pub collisions: u64,
+    pub by_kind: BTreeMap<String, u64>,
+    pub regularised: u64,
+    pub grazing: u64,
+    pub keyframes: u64,
+    pub stats_messages: u64,
+    pub first_event_s: Option<f64>,
+    pub last_event_s: Option<f64>,
+    pub last_keyframe_s: Option<f64>,
+    /// Simulated time the configuration asks for: warm-up plus duration.
+    pub planned_end_s: f64,
+    pub bytes_per_collision: f64,
+    /// Set when the file is cut off or damaged: what was read and what to do.
+    pub warning: Option<String>,
+}
+
+impl Recording {
+    /// Opens and checks a recording: MCAP magic, the sonopeen metadata, the format
+    /// version, the configuration. A file without its summary section (a run that was
+    /// killed) opens too; [`Recording::warning`] then says so.
+    pub fn open(path: impl AsRef<Path>) -> Result<Recording, RecordError> {
+        let path = path.as_ref().to_path_buf();
+        let file = File::open(&path).map_err(|source| RecordError::Open { path: path.clone(), source })?;
+        let len = file.metadata().map_err(|source| RecordError::Open { path: path.clone(), source })?.len();
+        if len == 0 {
+            return Err(RecordError::Empty { path });
+        }
+        // SAFETY: the map is read-only; sonopeen never writes a recording in place, and a
+        // file truncated under us by another process is the documented risk of mmap.
+        let map = unsafe { Mmap::map(&file) }.map_err(|source| RecordError::Open { path: path.clone(), source })?;
+        if map.len() < mcap::MAGIC.len() || map[..mcap::MAGIC.len()] != *mcap::MAGIC {
+            return Err(RecordError::NotMcap { path });
+        }
+        let metadata = read_metadata(&map).map_err(|why| RecordError::NotSonopeen { path: path.clone(), why })?;
+        let version: u32 = metadata
+            .get("format_version")
+            .and_then(|v| v.parse().ok())
+            .ok_or_else(|| RecordError::NotSonopeen { path: path.clone(), why: "no format_version in its metadata".into() })?;
+        if version > FORMAT_VERSION {
+            return Err(RecordError::FutureVersion { path, found: version });
+        }
+        let toml = metadata
+            .get("config_toml")
+            .ok_or_else(|| RecordError::NotSonopeen { path: path.clone(), why: "no configuration in its metadata".into() })?;
+        let config = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
+            .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
+        let summary = mcap::Summary::read(&map).ok().flatten();
+        Ok(Recording { path, map, config, metadata, summary })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The configuration that was run.
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// The configuration as stored, TOML.
+    pub fn config_toml(&self) -> &str {
+        &self.metadata["config_toml"]
+    }
+
+    /// All of the `sonopeen` metadata record.
+    pub fn metadata(&self) -> &BTreeMap<String, String> {
+        &self.metadata
+    }
+
+    /// True when the file has its summary section (it was finished properly).
+    pub fn is_complete(&self) -> bool {
+        self.summary.is_some()
+    }
+
+    /// Size of the file, bytes.
+    pub fn file_bytes(&self) -> u64 {
+        self.map.len() as u64
+    }
+
+    /// A warning for a file that was cut off, if it was.
+    pub fn warning(&self) -> Option<String> {
+        (!self.is_complete()).then(|| {
+            format!(
+                "{} has no summary section: the run that wrote it was interrupted. It is read up to its last \
+                 complete chunk; `sonopeen repair {}` rewrites it whole, `sonopeen run --resume {}` continues the run",
+                self.path.display(),
+                self.path.display(),
+                self.path.display()
+            )
+        })
+    }
+
+    fn corrupt(&self, why: impl std::fmt::Display) -> RecordError {
+        RecordError::Corrupt { path: self.path.clone(), why: why.to_string() }
+    }
+
+    /// Every message in file order, as (channel slot, log time, publish time, data). In an
+    /// incomplete file, reading stops quietly at the first damaged or missing chunk.
+    fn raw(&self) -> impl Iterator<Item = Result<(usize, u64, u64, Vec<u8>), RecordError>> + '_ {
+        let complete = self.is_complete();
+        let (mut stream, mut first_error) = match mcap::MessageStream::new(&self.map) {
+            Ok(s) => (Some(s), None),
+            Err(e) => (None, Some(self.corrupt(e))),
+        };
+        std::iter::from_fn(move || {
+            if let Some(e) = first_error.take() {
+                return Some(Err(e));
+            }
+            let msg = match stream.as_mut()?.next()? {
+                Ok(m) => m,
+                Err(e) => {
+                    stream = None;
+                    return if complete { Some(Err(self.corrupt(e))) } else { None };
+                }
+            };
+            let slot = match msg.channel.topic.as_str() {
+                COLLISIONS_TOPIC => COLLISIONS,
+                KEYFRAMES_TOPIC => KEYFRAMES,
+                STATS_TOPIC => STATS,
+                other => {
+                    stream = None;
+                    return Some(Err(self.corrupt(format!("unknown channel `{other}`"))));
+                }
+            };
+            if let Some(schema) = &msg.channel.schema {
+                let expected = [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA][slot];
+                if schema.name != expected {
+                    stream = None;
+                    return Some(Err(self.corrupt(format!(
+                        "channel {} has schema `{}`, this sonopeen reads `{expected}`",
+                        msg.channel.topic, schema.name
+                    ))));
+                }
+            }
+            Some(Ok((slot, msg.log_time, msg.publish_time, msg.data.into_owned())))
+        })
+    }
+
+    fn items(&self) -> impl Iterator<Item = Result<Item, RecordError>> + '_ {
+        self.raw().map(move |m| {
+            let (slot, _, _, data) = m?;
+            match slot {
+                COLLISIONS => {
+                    decode_block(&data).map_err(|e| self.corrupt(e))?.len();
+                    Ok(Item::Block(data))
+                }
+                KEYFRAMES => {
+                    let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+                    if spheres.len() != self.config.shot.count as usize {
+                        return Err(self.corrupt(format!(
+                            "a keyframe holds {} spheres, the configuration {}",
+                            spheres.len(),
+                            self.config.shot.count
+                        )));
+                    }
+                    Ok(Item::Keyframe(Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
+                }
+                _ => Ok(Item::Stats(decode_stats(&data).map_err(|e| self.corrupt(e))?)),
+            }
+        })
+    }
+
+    /// Every collision record in time order, streamed block by block (bounded memory).
+    pub fn collisions(&self) -> impl Iterator<Item = Result<CollisionRecord, RecordError>> + '_ {
+        self.blocks().flat_map(|b| {
+            let records: Vec<Result<CollisionRecord, RecordError>> = match b {
+                Ok(data) => decode_block(&data).expect("checked").map(Ok).collect(),
+                Err(e) => vec![Err(e)],
+            };
+            records
+        })
+    }
+
+    /// The raw collision blocks in order (each the bytes of one message).
+    pub fn blocks(&self) -> impl Iterator<Item = Result<Vec<u8>, RecordError>> + '_ {
+        self.items().filter_map(|i| match i {
+            Ok(Item::Block(b)) => Some(Ok(b)),
+            Ok(_) => None,
+            Err(e) => Some(Err(e)),
+        })
+    }
+
+    /// Every keyframe in order.
+    pub fn keyframes(&self) -> impl Iterator<Item = Result<Keyframe, RecordError>> + '_ {
+        self.items().filter_map(|i| match i {
+            Ok(Item::Keyframe(k)) => Some(Ok(k)),
+            Ok(_) => None,
+            Err(e) => Some(Err(e)),
+        })
+    }
+
+    /// Every statistics message in order.
+    pub fn stats(&self) -> impl Iterator<Item = Result<StatsRecord, RecordError>> + '_ {
+        self.items().filter_map(|i| match i {
+            Ok(Item::Stats(s)) => Some(Ok(s)),
+            Ok(_) => None,
+            Err(e) => Some(Err(e)),
+        })
+    }
+
+    /// Replays the recording from its first keyframe: every collision with the full
+    /// states of the spheres involved, exact between events.
+    pub fn replay(&self) -> Replayer<'_> {
+        Replayer::new(self, Box::new(self.items()))
+    }
+
+    /// Replays from the last keyframe at or before `t`, found through the chunk index
+    /// without reading the chunks before it (complete files), or by a linear scan.
+    pub fn replay_from(&self, t: f64) -> Result<Replayer<'_>, RecordError> {
+        let Some(summary) = &self.summary else { return Ok(self.replay()) };
+        let key_channel = summary
+            .channels
+            .values()
+            .find(|c| c.topic == KEYFRAMES_TOPIC)
+            .map(|c| c.id)
+            .ok_or_else(|| self.corrupt("no keyframe channel"))?;
+        let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
+        chunks.sort_by_key(|c| c.chunk_start_offset);
+        // Keyframes close their chunk: the wanted chunk is the last one holding a keyframe
+        // and ending at or before t.
+        let t_ns = nanos(t);
+        let start = chunks
+            .iter()
+            .rposition(|c| c.message_index_offsets.contains_key(&key_channel) && c.message_end_time <= t_ns)
+            .unwrap_or(0);
+        let tail: Vec<mcap::records::ChunkIndex> = chunks[start..].iter().map(|c| (*c).clone()).collect();
+        let map = &self.map;
+        let iter = tail.into_iter().flat_map(move |index| {
+            let msgs: Vec<Result<Item, RecordError>> = match summary.stream_chunk(map, &index) {
+                Ok(stream) => stream
+                    .map(|m| {
+                        let m = m.map_err(|e| self.corrupt(e))?;
+                        self.decode_message(&m.channel.topic, &m.data)
+                    })
+                    .collect(),
+                Err(e) => vec![Err(self.corrupt(e))],
+            };
+            msgs
+        });
+        Ok(Replayer::new(self, Box::new(iter)))
+    }
+
+    fn decode_message(&self, topic: &str, data: &[u8]) -> Result<Item, RecordError> {
+        match topic {
+            COLLISIONS_TOPIC => {
+                decode_block(data).map_err(|e| self.corrupt(e))?.len();
+                Ok(Item::Block(data.to_vec()))
+            }
+            KEYFRAMES_TOPIC => {
+                let (h, spheres) = decode_keyframe(data).map_err(|e| self.corrupt(e))?;
+                Ok(Item::Keyframe(Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
+            }
+            STATS_TOPIC => Ok(Item::Stats(decode_stats(data).map_err(|e| self.corrupt(e))?)),
+            other => Err(self.corrupt(format!("unknown channel `{other}`"))),
+        }
+    }
+
+    /// The states of all spheres at each of `times` (ascending), exact: the last keyframe
+    /// before each, then free flights between the events.
+    pub fn states_at(&self, times: &[f64]) -> Result<Vec<Vec<State>>, RecordError> {
+        if times.windows(2).any(|w| w[1] < w[0]) {
+            return Err(self.corrupt("states_at needs ascending times"));
+        }
+        let Some(&first) = times.first() else { return Ok(Vec::new()) };
+        let mut replay = self.replay_from(first)?;
+        let mut out = Vec::with_capacity(times.len());
+        for &t in times {
+            replay.advance_to(t)?;
+            out.push(replay.states_at(t));
+        }
+        Ok(out)
+    }
+
+    /// Counts and times, read in one pass.
+    pub fn info(&self) -> Result<RecordingInfo, RecordError> {
+        let mut by_kind = [0u64; 4];
+        let (mut regularised, mut grazing, mut keyframes, mut stats) = (0u64, 0u64, 0u64, 0u64);
+        let (mut first, mut last, mut last_key) = (None, None, None);
+        for item in self.items() {
+            match item? {
+                Item::Block(data) => {
+                    for r in decode_block(&data).expect("checked") {
+                        if r.flags & FLAG_GRAZING != 0 {
+                            grazing += 1;
+                            continue;
+                        }
+                        let k = r.event_kind().ok_or_else(|| self.corrupt(format!("unknown event kind {}", r.kind)))?;
+                        by_kind[k as usize] += 1;
+                        regularised += (r.flags & FLAG_REGULARISED != 0) as u64;
+                        first.get_or_insert(r.time_s);
+                        last = Some(r.time_s);
+                    }
+                }
+                Item::Keyframe(k) => {
+                    keyframes += 1;
+                    last_key = Some(k.time);
+                }
+                Item::Stats(_) => stats += 1,
+            }
+        }
+        let collisions: u64 = by_kind.iter().sum();
+        Ok(RecordingInfo {
+            path: self.path.clone(),
+            complete: self.is_complete(),
+            file_bytes: self.file_bytes(),
+            software_version: self.metadata.get("software_version").cloned().unwrap_or_default(),
+            format_version: self.metadata["format_version"].parse().unwrap_or(0),
+            collisions,
+            by_kind: EventKind::ALL.iter().map(|k| (k.name().to_string(), by_kind[*k as usize])).collect(),
+            regularised,
+            grazing,
+            keyframes,
+            stats_messages: stats,
+            first_event_s: first,
+            last_event_s: last,
+            last_keyframe_s: last_key,
+            planned_end_s: self.config.run.warmup_s + self.config.run.duration_s,
+            bytes_per_collision: if collisions > 0 { self.file_bytes() as f64 / collisions as f64 } else { f64::NAN },
+            warning: self.warning(),
+        })
+    }
+
+    /// Rewrites the readable part of this recording to `out`, with a summary section (what
+    /// `mcap recover` does). Returns the number of messages written.
+    pub fn repair_to(&self, out: &Path) -> Result<u64, RecordError> {
+        let mut rec = Recorder::create(out, &self.config, &self.recorder_options())?;
+        let mut n = 0;
+        for m in self.raw() {
+            let (slot, log, publish, data) = m?;
+            rec.copy(slot, log, publish, &data)?;
+            n += 1;
+        }
+        rec.finish()?;
+        Ok(n)
+    }
+
+    /// The recorder options the file was written with.
+    pub fn recorder_options(&self) -> RecorderOptions {
+        let mut o = RecorderOptions::default();
+        if let Some(x) = self.metadata.get("keyframe_interval_s").and_then(|v| v.parse().ok()) {
+            o.keyframe_interval_s = x;
+        }
+        if let Some(x) = self.metadata.get("stats_interval_s").and_then(|v| v.parse().ok()) {
+            o.stats_interval_s = x;
+        }
+        o
+    }
+
+    /// Starts the continuation of an interrupted run: copies everything up to and
+    /// including the last keyframe into a new recording at `out`, and returns it with that
+    /// keyframe, from which the simulation resumes.
+    pub fn resume_into(&self, out: &Path) -> Result<(Recorder, Keyframe), RecordError> {
+        // Find the last keyframe first, so nothing is written if there is none.
+        let mut last = None;
+        for (k, item) in self.raw().enumerate() {
+            let (slot, _, _, data) = item?;
+            if slot == KEYFRAMES {
+                last = Some((k, data));
+            }
+        }
+        let Some((stop, data)) = last else {
+            return Err(RecordError::Resume {
+                path: self.path.clone(),
+                why: "it holds no complete keyframe to resume from; run it again".into(),
+            });
+        };
+        let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+        let mut rec = Recorder::create(out, &self.config, &self.recorder_options())?;
+        for m in self.raw().take(stop + 1) {
+            let (slot, log, publish, data) = m?;
+            rec.copy(slot, log, publish, &data)?;
+        }
+        Ok((rec, Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
+    }
+}
+
+/// The metadata record named `sonopeen`, which the recorder writes before any message.
+fn read_metadata(map: &[u8]) -> Result<BTreeMap<String, String>, String> {
+    let reader = mcap::read::LinearReader::new(map).map_err(|e| e.to_string())?;
+    for record in reader {
+        match record {
+            Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => return Ok(m.metadata),
+            Ok(mcap::records::Record::Chunk { .. }) | Ok(mcap::records::Record::Message { .. }) => break,
+            Ok(_) => {}
+            Err(e) => return Err(format!("its start cannot be read ({e})")),
+        }
+    }
+    Err(format!("no `{METADATA_NAME}` metadata record before its first chunk"))
+}
+
+/// A collision with the full states of the spheres involved, rebuilt by replay.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReplayEvent {
+    pub record: CollisionRecord,
+    /// Position of sphere i at the event, m.
+    pub r_i: [f64; 3],
+    /// Position of sphere j (equal to `r_i` for a wall), m.
+    pub r_j: [f64; 3],
+    /// Velocity of sphere i just before, m/s.
+    pub v_i_before: [f64; 3],
+    /// Velocity of sphere j just before (zero for a wall), m/s.
+    pub v_j_before: [f64; 3],
+    /// Velocity of sphere i just after, m/s.
+    pub v_i_after: [f64; 3],
+    /// Velocity of sphere j just after (zero for a wall), m/s.
+    pub v_j_after: [f64; 3],
+    /// The sonotrode's velocity at the event (zero for other kinds), m/s.
+    pub wall_velocity: f64,
+}
+
+/// Rebuilds states event by event. Each sphere's lazy state follows the engine's exactly:
+/// at an event the position is advanced by the same free-flight arithmetic and the
+/// velocity taken from the record.
+pub struct Replayer<'a> {
+    rec: &'a Recording,
+    items: Box<dyn Iterator<Item = Result<Item, RecordError>> + 'a>,
+    states: Vec<LazyState>,
+    started: bool,
+    /// Records of the current block not yet consumed.
+    pending: std::collections::VecDeque<CollisionRecord>,
+    g: f64,
+    plate: Plate,
+    /// Keyframes met after the start, with the replayed states at their time (for checks).
+    on_keyframe: Option<Box<dyn FnMut(&Keyframe, &[LazyState]) + 'a>>,
+    time: f64,
+}
+
+impl<'a> Replayer<'a> {
+    fn new(rec: &'a Recording, items: Box<dyn Iterator<Item = Result<Item, RecordError>> + 'a>) -> Self {
+        Replayer {
+            rec,
+            items,
+            states: Vec::new(),
+            started: false,
+            pending: Default::default(),
+            g: rec.config.gravity.g_m_s2,
+            plate: Plate::new(&rec.config.sonotrode),
+            on_keyframe: None,
+            time: f64::NEG_INFINITY,
+        }
+    }
+
+    /// Calls `f` at every keyframe met after the first, with the replayed lazy states at
+    /// that instant: they should equal the keyframe's bit for bit.
+    pub fn on_keyframe(mut self, f: impl FnMut(&Keyframe, &[LazyState]) + 'a) -> Self {
+        self.on_keyframe = Some(Box::new(f));
+        self
+    }
+
+    /// The lazy states as replayed so far.
+    pub fn lazy_states(&self) -> &[LazyState] {
+        &self.states
+    }
+
+    /// Every sphere's state at `t`, which must not precede the last event replayed.
+    pub fn states_at(&self, t: f64) -> Vec<State> {
+        self.states
+            .iter()
+            .map(|s| {
+                let (r, v) = free_flight(s.r, s.v, self.g, t - s.t);
+                State { r, v }
+            })
+            .collect()
+    }
+
+    /// Fills `pending` with the next block; false at the end.
+    fn refill(&mut self) -> Result<bool, RecordError> {
+        while self.pending.is_empty() {
+            let Some(item) = self.items.next() else { return Ok(false) };
+            match item? {
+                Item::Block(data) => {
+                    if self.started {
+                        self.pending.extend(decode_block(&data).expect("checked"));
+                    }
+                }
+                Item::Keyframe(k) => {
+                    if !self.started {
+                        self.states = k.spheres.clone();
+                        self.started = true;
+                        self.time = k.time;
+                    } else if let Some(f) = self.on_keyframe.as_mut() {
+                        f(&k, &self.states);
+                    }
+                }
+                Item::Stats(_) => {}
+            }
+        }
+        Ok(true)
+    }
+
+    /// Replays every event up to and including `t`.
+    pub fn advance_to(&mut self, t: f64) -> Result<(), RecordError> {
+        loop {
+            if !self.refill()? {
+                break;
+            }
+            if self.pending.front().is_some_and(|r| r.time_s > t) {
+                break;
+            }
+            self.next_event()?;
+        }
+        if !self.started {
+            return Err(self.rec.corrupt("no keyframe to replay from"));
+        }
+        Ok(())
+    }
+
+    fn apply(&mut self, r: CollisionRecord) -> Result<ReplayEvent, RecordError> {
+        let n = self.states.len() as u32;
+        let grazing = r.flags & FLAG_GRAZING != 0;
+        let kind = r.event_kind().ok_or_else(|| self.rec.corrupt(format!("unknown event kind {}", r.kind)))?;
+        let (i, j) = (r.i, r.j);
+        if i >= n || (kind == EventKind::Pair && j >= n) {
+            return Err(self.rec.corrupt(format!("an event names sphere {} of {n}", i.max(if j == u32::MAX { 0 } else { j }))));
+        }
+        if kind == EventKind::Pair && i == j {
+            return Err(self.rec.corrupt(format!("a pair event names sphere {i} twice")));
+        }
+        let t = r.time_s;
+        if !(t >= self.time) || !t.is_finite() {
+            return Err(self.rec.corrupt(format!("an event at t = {t} s follows one at {} s", self.time)));
+        }
+        let (i, j) = (i as usize, j as usize);
+        // Free flight to the event, in the engine's arithmetic.
+        let (r_i, v_i_before) = {
+            let s = &self.states[i];
+            free_flight(s.r, s.v, self.g, t - s.t)
+        };
+        let (r_j, v_j_before) = if kind == EventKind::Pair {
+            let s = &self.states[j];
+            free_flight(s.r, s.v, self.g, t - s.t)
+        } else {
+            (r_i, [0.0; 3])
+        };
+        // Velocities after, exactly as the engine formed them.
+        let (v_i_after, v_j_after) = if grazing {
+            (v_i_before, v_j_before)
+        } else if kind == EventKind::Pair {
+            let mut vi = v_i_before;
+            let mut vj = v_j_before;
+            for a in 0..3 {
+                vi[a] += r.v[a];
+                vj[a] -= r.v[a];
+            }
+            (vi, vj)
+        } else {
+            (r.v, [0.0; 3])
+        };
+        let last = |s: &LazyState| if grazing { s.last_collision } else { t };
+        let si = &mut self.states[i];
+        *si = LazyState { r: r_i, v: v_i_after, t, last_collision: last(si) };
+        if kind == EventKind::Pair {
+            let sj = &mut self.states[j];
+            *sj = LazyState { r: r_j, v: v_j_after, t, last_collision: last(sj) };
+        }
+        let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
+        self.time = t;
+        Ok(ReplayEvent { record: r, r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity })
+    }
+
+    fn next_event(&mut self) -> Result<Option<ReplayEvent>, RecordError> {
+        if !self.refill()? {
+            return Ok(None);
+        }
+        let r = self.pending.pop_front().expect("refilled");
+        self.apply(r).map(Some)
+    }
+}
+
+impl Iterator for Replayer<'_> {
+    type Item = Result<ReplayEvent, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_event().transpose()
+    }
+}
