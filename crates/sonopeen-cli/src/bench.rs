@@ -17,6 +17,10 @@ pub struct BenchArgs {
     /// Simulated seconds timed per chamber workload.
     #[arg(long, default_value_t = 2.0)]
     chamber_seconds: f64,
+    /// Instead: measure recording on the Table 1 N = 1000 preset (slowdown against not
+    /// recording, bytes per collision) and replay speed, over this many simulated seconds.
+    #[arg(long, value_name = "SECONDS")]
+    recording: Option<f64>,
 }
 
 fn box_config(packing_fraction: f64) -> anyhow::Result<sonopeen_engine::Config> {
@@ -45,7 +49,55 @@ duration_s = 1.0
     Ok(sonopeen_config::load(sonopeen_config::Source::Text { toml: &toml, origin: "bench box" }, &[])?)
 }
 
+/// Recording overhead, size and replay speed, measured in one process.
+fn bench_recording(seconds: f64) -> anyhow::Result<()> {
+    use sonopeen_record::{session, RecorderOptions, Recording};
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n1000"),
+        &["run.warmup_s=0.5".into(), format!("run.duration_s={seconds}")],
+    )?;
+    let end = cfg.run.warmup_s + cfg.run.duration_s;
+    let options = RecorderOptions::default();
+    let path = std::env::temp_dir().join(format!("sonopeen-bench-{}.mcap", std::process::id()));
+    // Alternate the two, three times each, and keep the fastest of each.
+    let (mut plain, mut recorded) = (f64::INFINITY, f64::INFINITY);
+    let mut collisions = 0;
+    for _ in 0..3 {
+        let mut sim = Simulation::new(&cfg)?;
+        let t0 = Instant::now();
+        session::drive(&mut sim, None, &options, end, end, &mut ())?;
+        plain = plain.min(t0.elapsed().as_secs_f64());
+        collisions = sim.counters().total();
+        let t0 = Instant::now();
+        session::record(&cfg, &path, &options, end, &mut ())?;
+        recorded = recorded.min(t0.elapsed().as_secs_f64());
+    }
+    let bytes = std::fs::metadata(&path)?.len();
+    let rec = Recording::open(&path)?;
+    let t0 = Instant::now();
+    let mut replayed = 0u64;
+    for e in rec.replay() {
+        e?;
+        replayed += 1;
+    }
+    let replay = t0.elapsed().as_secs_f64();
+    let t0 = Instant::now();
+    let scanned = rec.collisions().count();
+    let scan = t0.elapsed().as_secs_f64();
+    println!("recording: table1-n1000, {:.1} s simulated ({} s warm-up included), {} collisions", end, cfg.run.warmup_s, collisions);
+    println!("  without recording     {plain:.3} s wall");
+    println!("  recording             {recorded:.3} s wall  -> slowdown {:+.1} %", 100.0 * (recorded / plain - 1.0));
+    println!("  file                  {bytes} bytes -> {:.2} bytes per collision (keyframes every {} s included)", bytes as f64 / collisions as f64, options.keyframe_interval_s);
+    println!("  replay (full states)  {replayed} events in {replay:.3} s -> {:.2} M events/s", replayed as f64 / replay / 1e6);
+    println!("  record scan           {scanned} records in {scan:.3} s -> {:.2} M records/s", scanned as f64 / scan / 1e6);
+    std::fs::remove_file(&path).ok();
+    Ok(())
+}
+
 pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
+    if let Some(seconds) = args.recording {
+        return bench_recording(seconds);
+    }
     println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
     for phi in [0.30, 0.45] {
         let cfg = box_config(phi)?;

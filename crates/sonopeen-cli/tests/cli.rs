@@ -68,3 +68,43 @@ fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
         }
     }
 }
+
+#[test]
+fn record_inspect_and_reject_bad_recordings() {
+    let dir = std::env::temp_dir().join(format!("sonopeen-cli-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("run.mcap");
+    let (ok, _, err) = sonopeen(&[
+        "run", "--preset", "table1-n50", "--set", "run.warmup_s=0.05", "--duration", "0.1", "--quiet", "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, out, _) = sonopeen(&["info", file.to_str().unwrap()]);
+    assert!(ok);
+    for needle in ["complete        yes", "collisions", "bytes/collision", "[domain]"] {
+        assert!(out.contains(needle), "info lacks {needle}: {out}");
+    }
+    let (ok, out, _) = sonopeen(&["repair", file.to_str().unwrap()]);
+    assert!(ok && out.contains("nothing to repair"), "{out}");
+    let (ok, _, err) = sonopeen(&["run", "--resume", file.to_str().unwrap()]);
+    assert!(!ok && err.contains("complete"), "{err}");
+
+    let empty = dir.join("empty.mcap");
+    std::fs::write(&empty, b"").unwrap();
+    let text = dir.join("text.mcap");
+    std::fs::write(&text, b"not a recording").unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["info", "/nonexistent/run.mcap"], "cannot open recording /nonexistent/run.mcap"),
+        (&["info", empty.to_str().unwrap()], "is empty"),
+        (&["info", text.to_str().unwrap()], "not an MCAP file"),
+        (&["run", "--resume", text.to_str().unwrap()], "not an MCAP file"),
+        (&["repair", empty.to_str().unwrap()], "is empty"),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, err) = sonopeen(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

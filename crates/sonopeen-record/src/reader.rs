@@ -166,68 +166,94 @@ impl Recording {
     }
 
     /// Every message in file order, as (channel slot, log time, publish time, data). In an
-    /// incomplete file, reading stops quietly at the first damaged or missing chunk.
+    /// incomplete file, reading stops quietly at the first damaged or missing chunk; in a
+    /// complete one that is an error.
+    ///
+    /// Chunks are decompressed here rather than by the mcap crate's message stream, which
+    /// trusts the lengths inside a chunk: a damaged file could make it allocate without
+    /// bound. Here a chunk's declared size is bounded, its CRC checked, and only then are
+    /// its records parsed, with lengths limited to the chunk.
     fn raw(&self) -> impl Iterator<Item = Result<(usize, u64, u64, Vec<u8>), RecordError>> + '_ {
         let complete = self.is_complete();
-        let (mut stream, mut first_error) = match mcap::MessageStream::new(&self.map) {
-            Ok(s) => (Some(s), None),
-            Err(e) => (None, Some(self.corrupt(e))),
-        };
-        std::iter::from_fn(move || {
-            if let Some(e) = first_error.take() {
-                return Some(Err(e));
+        let mut channels = Channels::default();
+        let mut pending = std::collections::VecDeque::new();
+        let mut records = mcap::read::LinearReader::new(&self.map).map_err(|e| self.corrupt(e));
+        let mut done = false;
+        std::iter::from_fn(move || loop {
+            if let Some(m) = pending.pop_front() {
+                return Some(Ok(m));
             }
-            let msg = match stream.as_mut()?.next()? {
-                Ok(m) => m,
-                Err(e) => {
-                    stream = None;
-                    return if complete { Some(Err(self.corrupt(e))) } else { None };
+            if done {
+                return None;
+            }
+            let fail = |done: &mut bool, e: RecordError| {
+                *done = true;
+                if complete { Some(Err(e)) } else { None }
+            };
+            let reader = match records.as_mut() {
+                Ok(r) => r,
+                Err(_) => {
+                    done = true;
+                    let Err(e) = std::mem::replace(&mut records, Err(self.corrupt("unreadable"))) else { unreachable!() };
+                    return Some(Err(e));
                 }
             };
-            let slot = match msg.channel.topic.as_str() {
-                COLLISIONS_TOPIC => COLLISIONS,
-                KEYFRAMES_TOPIC => KEYFRAMES,
-                STATS_TOPIC => STATS,
-                other => {
-                    stream = None;
-                    return Some(Err(self.corrupt(format!("unknown channel `{other}`"))));
+            let record = match reader.next() {
+                None => {
+                    done = true;
+                    continue;
                 }
+                Some(Err(e)) => return fail(&mut done, self.corrupt(e)),
+                Some(Ok(r)) => r,
             };
-            if let Some(schema) = &msg.channel.schema {
-                let expected = [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA][slot];
-                if schema.name != expected {
-                    stream = None;
-                    return Some(Err(self.corrupt(format!(
-                        "channel {} has schema `{}`, this sonopeen reads `{expected}`",
-                        msg.channel.topic, schema.name
-                    ))));
+            let step = match record {
+                mcap::records::Record::Chunk { header, data } => self.decode_chunk(&header, &data, &mut channels, &mut pending),
+                mcap::records::Record::DataEnd(_) => {
+                    done = true;
+                    Ok(())
                 }
+                other => channels.take(self, other, &mut pending),
+            };
+            if let Err(e) = step {
+                return fail(&mut done, e);
             }
-            Some(Ok((slot, msg.log_time, msg.publish_time, msg.data.into_owned())))
         })
+    }
+
+    /// Decompresses and checks one chunk, and queues its messages.
+    fn decode_chunk(
+        &self,
+        header: &mcap::records::ChunkHeader,
+        data: &[u8],
+        channels: &mut Channels,
+        out: &mut std::collections::VecDeque<(usize, u64, u64, Vec<u8>)>,
+    ) -> Result<(), RecordError> {
+        if header.uncompressed_size > MAX_CHUNK_BYTES {
+            return Err(self.corrupt(format!("a chunk declares {} bytes uncompressed", header.uncompressed_size)));
+        }
+        let size = header.uncompressed_size as usize;
+        let content = match header.compression.as_str() {
+            "zstd" => zstd::bulk::decompress(data, size).map_err(|e| self.corrupt(format!("a chunk does not decompress: {e}")))?,
+            "" => data.to_vec(),
+            other => return Err(self.corrupt(format!("a chunk uses compression `{other}`; sonopeen writes zstd"))),
+        };
+        if content.len() != size {
+            return Err(self.corrupt(format!("a chunk holds {} bytes, its header says {size}", content.len())));
+        }
+        if header.uncompressed_crc != 0 && crc32fast::hash(&content) != header.uncompressed_crc {
+            return Err(self.corrupt("a chunk fails its CRC check"));
+        }
+        for record in mcap::read::LinearReader::sans_magic(&content) {
+            let record = record.map_err(|e| self.corrupt(e))?;
+            channels.take(self, record, out)?;
+        }
+        Ok(())
     }
 
     fn items(&self) -> impl Iterator<Item = Result<Item, RecordError>> + '_ {
         self.raw().map(move |m| {
             let (slot, _, _, data) = m?;
-            match slot {
-                COLLISIONS => {
-                    decode_block(&data).map_err(|e| self.corrupt(e))?.len();
-                    Ok(Item::Block(data))
-                }
-                KEYFRAMES => {
-                    let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
-                    if spheres.len() != self.config.shot.count as usize {
-                        return Err(self.corrupt(format!(
-                            "a keyframe holds {} spheres, the configuration {}",
-                            spheres.len(),
-                            self.config.shot.count
-                        )));
-                    }
-                    Ok(Item::Keyframe(Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
-                }
-                _ => Ok(Item::Stats(decode_stats(&data).map_err(|e| self.corrupt(e))?)),
-            }
+            self.decode_slot(slot, data)
         })
     }
 
@@ -295,34 +321,69 @@ impl Recording {
             .rposition(|c| c.message_index_offsets.contains_key(&key_channel) && c.message_end_time <= t_ns)
             .unwrap_or(0);
         let tail: Vec<mcap::records::ChunkIndex> = chunks[start..].iter().map(|c| (*c).clone()).collect();
-        let map = &self.map;
-        let iter = tail.into_iter().flat_map(move |index| {
-            let msgs: Vec<Result<Item, RecordError>> = match summary.stream_chunk(map, &index) {
-                Ok(stream) => stream
-                    .map(|m| {
-                        let m = m.map_err(|e| self.corrupt(e))?;
-                        self.decode_message(&m.channel.topic, &m.data)
-                    })
-                    .collect(),
-                Err(e) => vec![Err(self.corrupt(e))],
+        let mut channels = Channels::default();
+        for c in summary.channels.values() {
+            if let Some(schema) = &c.schema {
+                channels.schemas.insert(schema.id, schema.name.clone());
+            }
+            channels.take(
+                self,
+                mcap::records::Record::Channel(mcap::records::Channel {
+                    id: c.id,
+                    schema_id: c.schema.as_ref().map_or(0, |s| s.id),
+                    topic: c.topic.clone(),
+                    message_encoding: c.message_encoding.clone(),
+                    metadata: c.metadata.clone(),
+                }),
+                &mut Default::default(),
+            )?;
+        }
+        let mut pending = std::collections::VecDeque::new();
+        let mut tail = tail.into_iter();
+        let iter = std::iter::from_fn(move || loop {
+            if let Some((slot, _, _, data)) = pending.pop_front() {
+                return Some(self.decode_slot(slot, data));
+            }
+            let index = tail.next()?;
+            let (from, len) = (index.chunk_start_offset as usize, index.chunk_length as usize);
+            let Some(bytes) = self.map.get(from..from.saturating_add(len)) else {
+                return Some(Err(self.corrupt("a chunk index points past the end of the file")));
             };
-            msgs
+            // A record is an opcode, a u64 length and the body.
+            let body = bytes
+                .get(1..9)
+                .map(|l| u64::from_le_bytes(l.try_into().expect("8 bytes")) as usize)
+                .and_then(|l| bytes.get(9..9usize.saturating_add(l)));
+            let decoded = match body.map(|b| mcap::read::parse_record(bytes[0], b)) {
+                Some(Ok(mcap::records::Record::Chunk { header, data })) => self.decode_chunk(&header, &data, &mut channels, &mut pending),
+                _ => Err(self.corrupt("a chunk index does not point at a chunk")),
+            };
+            if let Err(e) = decoded {
+                tail = Vec::new().into_iter();
+                return Some(Err(e));
+            }
         });
         Ok(Replayer::new(self, Box::new(iter)))
     }
 
-    fn decode_message(&self, topic: &str, data: &[u8]) -> Result<Item, RecordError> {
-        match topic {
-            COLLISIONS_TOPIC => {
-                decode_block(data).map_err(|e| self.corrupt(e))?.len();
-                Ok(Item::Block(data.to_vec()))
+    fn decode_slot(&self, slot: usize, data: Vec<u8>) -> Result<Item, RecordError> {
+        match slot {
+            COLLISIONS => {
+                decode_block(&data).map_err(|e| self.corrupt(e))?.len();
+                Ok(Item::Block(data))
             }
-            KEYFRAMES_TOPIC => {
-                let (h, spheres) = decode_keyframe(data).map_err(|e| self.corrupt(e))?;
+            KEYFRAMES => {
+                let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+                if spheres.len() != self.config.shot.count as usize {
+                    return Err(self.corrupt(format!(
+                        "a keyframe holds {} spheres, the configuration {}",
+                        spheres.len(),
+                        self.config.shot.count
+                    )));
+                }
                 Ok(Item::Keyframe(Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
             }
-            STATS_TOPIC => Ok(Item::Stats(decode_stats(data).map_err(|e| self.corrupt(e))?)),
-            other => Err(self.corrupt(format!("unknown channel `{other}`"))),
+            _ => Ok(Item::Stats(decode_stats(&data).map_err(|e| self.corrupt(e))?)),
         }
     }
 
@@ -405,16 +466,21 @@ impl Recording {
         Ok(n)
     }
 
-    /// The recorder options the file was written with.
+    /// The recorder options the file was written with (defaults for any not recorded).
     pub fn recorder_options(&self) -> RecorderOptions {
-        let mut o = RecorderOptions::default();
-        if let Some(x) = self.metadata.get("keyframe_interval_s").and_then(|v| v.parse().ok()) {
-            o.keyframe_interval_s = x;
+        fn get<T: std::str::FromStr>(m: &BTreeMap<String, String>, key: &str, default: T) -> T {
+            m.get(key).and_then(|v| v.parse().ok()).unwrap_or(default)
         }
-        if let Some(x) = self.metadata.get("stats_interval_s").and_then(|v| v.parse().ok()) {
-            o.stats_interval_s = x;
+        let d = RecorderOptions::default();
+        let m = &self.metadata;
+        RecorderOptions {
+            keyframe_interval_s: get(m, "keyframe_interval_s", d.keyframe_interval_s),
+            stats_interval_s: get(m, "stats_interval_s", d.stats_interval_s),
+            block_events: get(m, "block_events", d.block_events),
+            chunk_size_bytes: get(m, "chunk_size_bytes", d.chunk_size_bytes),
+            compression_level: get(m, "compression_level", d.compression_level),
+            compression_threads: get(m, "compression_threads", d.compression_threads),
         }
-        o
     }
 
     /// Starts the continuation of an interrupted run: copies everything up to and
@@ -442,6 +508,60 @@ impl Recording {
             rec.copy(slot, log, publish, &data)?;
         }
         Ok((rec, Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
+    }
+}
+
+/// Largest uncompressed chunk accepted. The recorder writes 4 MiB chunks; a single
+/// keyframe of 10⁶ spheres is 64 MiB.
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// Channels and schemas met so far, mapped to sonopeen's channel slots.
+#[derive(Default)]
+struct Channels {
+    schemas: std::collections::HashMap<u16, String>,
+    slots: std::collections::HashMap<u16, usize>,
+}
+
+impl Channels {
+    /// Registers a schema or channel, or queues a message.
+    fn take(
+        &mut self,
+        rec: &Recording,
+        record: mcap::records::Record<'_>,
+        out: &mut std::collections::VecDeque<(usize, u64, u64, Vec<u8>)>,
+    ) -> Result<(), RecordError> {
+        use mcap::records::Record;
+        match record {
+            Record::Schema { header, .. } => {
+                self.schemas.insert(header.id, header.name);
+            }
+            Record::Channel(c) => {
+                let slot = match c.topic.as_str() {
+                    COLLISIONS_TOPIC => COLLISIONS,
+                    KEYFRAMES_TOPIC => KEYFRAMES,
+                    STATS_TOPIC => STATS,
+                    other => return Err(rec.corrupt(format!("unknown channel `{other}`"))),
+                };
+                let expected = [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA][slot];
+                match self.schemas.get(&c.schema_id) {
+                    Some(name) if name == expected => {}
+                    Some(name) => {
+                        return Err(rec.corrupt(format!("channel {} has schema `{name}`, this sonopeen reads `{expected}`", c.topic)))
+                    }
+                    None => return Err(rec.corrupt(format!("channel {} names an unknown schema", c.topic))),
+                }
+                self.slots.insert(c.id, slot);
+            }
+            Record::Message { header, data } => {
+                let slot = *self
+                    .slots
+                    .get(&header.channel_id)
+                    .ok_or_else(|| rec.corrupt(format!("a message on unknown channel {}", header.channel_id)))?;
+                out.push_back((slot, header.log_time, header.publish_time, data.into_owned()));
+            }
+            _ => {}
+        }
+        Ok(())
     }
 }
 

@@ -125,6 +125,10 @@ impl Recorder {
         metadata.insert("config_toml".to_string(), sonopeen_config::to_toml(config));
         metadata.insert("keyframe_interval_s".to_string(), format!("{:e}", options.keyframe_interval_s));
         metadata.insert("stats_interval_s".to_string(), format!("{:e}", options.stats_interval_s));
+        metadata.insert("block_events".to_string(), options.block_events.to_string());
+        metadata.insert("chunk_size_bytes".to_string(), options.chunk_size_bytes.to_string());
+        metadata.insert("compression_level".to_string(), options.compression_level.to_string());
+        metadata.insert("compression_threads".to_string(), options.compression_threads.to_string());
         writer.write_metadata(&Metadata { name: METADATA_NAME.to_string(), metadata }).map_err(mcap_err.clone())?;
         let mut channels = [0u16; 3];
         for (slot, (topic, schema, text)) in [

@@ -1,0 +1,229 @@
+//! Recordings are lossless, deterministic, resumable, and bad files are clear errors.
+
+use sonopeen_engine::{Collision, Config, EventKind, Simulation};
+use sonopeen_record::session::{self, Monitor};
+use sonopeen_record::{RecordError, Recorder, RecorderOptions, Recording};
+use std::path::PathBuf;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sonopeen-record-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn config(preset: &str, duration: f64) -> Config {
+    sonopeen_config::load(
+        sonopeen_config::Source::Preset(preset),
+        &[format!("run.duration_s={duration}"), "run.warmup_s=0.1".into()],
+    )
+    .unwrap()
+}
+
+fn options() -> RecorderOptions {
+    RecorderOptions { keyframe_interval_s: 0.05, chunk_size_bytes: 256 << 10, ..RecorderOptions::default() }
+}
+
+fn record(cfg: &Config, name: &str) -> PathBuf {
+    let path = temp(name);
+    session::record(cfg, &path, &options(), 0.01, &mut ()).unwrap();
+    path
+}
+
+#[test]
+fn replay_reproduces_every_keyframe_bit_for_bit() {
+    let path = record(&config("table1-n200", 0.3), "roundtrip.mcap");
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.is_complete());
+    let mut checked = 0;
+    let mut mismatches = 0;
+    let replay = rec.replay().on_keyframe(|k, replayed| {
+        checked += 1;
+        // Bit for bit: compare the raw bits of every field.
+        for (a, b) in k.spheres.iter().zip(replayed) {
+            let bits = |s: &sonopeen_engine::LazyState| {
+                [s.r, s.v].concat().iter().chain([s.t, s.last_collision].iter()).map(|x| x.to_bits()).collect::<Vec<_>>()
+            };
+            if bits(a) != bits(b) {
+                mismatches += 1;
+            }
+        }
+    });
+    let events = replay.map(|e| e.unwrap()).count();
+    assert!(events > 2_000, "{events}");
+    assert_eq!(checked, 8, "keyframes every 0.05 s over 0.4 s, after the first");
+    assert_eq!(mismatches, 0);
+}
+
+#[test]
+fn replayed_events_match_the_engine_and_states_at_any_time() {
+    let cfg = config("sec3.1-cw0.60", 0.1);
+    let path = record(&cfg, "states.mcap");
+    let rec = Recording::open(&path).unwrap();
+    // The engine's own events, for comparison.
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let mut engine: Vec<Collision> = Vec::new();
+    sim.run_until(0.2, &mut engine).unwrap();
+    let replayed: Vec<_> = rec.replay().map(|e| e.unwrap()).collect();
+    assert_eq!(replayed.len(), engine.len());
+    for (r, e) in replayed.iter().zip(&engine) {
+        assert_eq!(r.record.time_s.to_bits(), e.time.to_bits());
+        assert_eq!(r.r_i, e.after_i.r);
+        assert_eq!(r.v_i_before, e.v_i_before);
+        assert_eq!(r.v_i_after, e.after_i.v);
+        if e.kind == EventKind::Pair {
+            assert_eq!(r.r_j, e.after_j.r);
+            assert_eq!(r.v_j_after, e.after_j.v);
+        }
+        if e.kind == EventKind::Sonotrode {
+            assert_eq!(r.wall_velocity, e.wall_velocity);
+        }
+    }
+    // States at arbitrary times, from the nearest keyframe on, equal the engine's.
+    let times = [0.0, 0.0123, 0.05, 0.1337, 0.2];
+    let states = rec.states_at(&times).unwrap();
+    let mut sim = Simulation::new(&cfg).unwrap();
+    for (t, s) in times.iter().zip(&states) {
+        sim.run_until(*t, &mut ()).unwrap();
+        assert_eq!(s, &sim.states(), "t = {t}");
+    }
+    // Seeking through the chunk index lands on the same states.
+    let mut from = rec.replay_from(0.13).unwrap();
+    from.advance_to(0.1337).unwrap();
+    assert_eq!(from.states_at(0.1337), states[3]);
+}
+
+#[test]
+fn the_same_configuration_and_seed_give_a_byte_identical_file() {
+    let cfg = config("table1-n200", 0.2);
+    let a = std::fs::read(record(&cfg, "det-a.mcap")).unwrap();
+    let b = std::fs::read(record(&cfg, "det-b.mcap")).unwrap();
+    assert!(a.len() > 100_000);
+    assert!(a == b, "recordings differ");
+}
+
+/// Stops after a given simulated time, like Ctrl-C.
+struct StopAt(f64, bool);
+impl Monitor for StopAt {
+    fn progress(&mut self, sim: &Simulation) {
+        self.1 = sim.time() >= self.0;
+    }
+    fn stop_requested(&self) -> bool {
+        self.1
+    }
+}
+
+#[test]
+fn a_cut_off_recording_resumes_to_the_uninterrupted_file_bit_for_bit() {
+    let cfg = config("table1-n1000", 0.3);
+    let whole = std::fs::read(record(&cfg, "resume-whole.mcap")).unwrap();
+    // A crash: the file cut at arbitrary points, as a kill leaves it.
+    for (k, fraction) in [0.35, 0.62, 0.9].into_iter().enumerate() {
+        let path = temp(&format!("resume-cut-{k}.mcap"));
+        std::fs::write(&path, &whole[..(whole.len() as f64 * fraction) as usize]).unwrap();
+        let cut = Recording::open(&path).unwrap();
+        assert!(!cut.is_complete());
+        assert!(cut.warning().unwrap().contains("sonopeen repair"));
+        let info = cut.info().unwrap();
+        assert!(info.collisions > 0 && !info.complete);
+        drop(cut);
+        session::resume(&path, 0.01, &mut ()).unwrap();
+        assert!(std::fs::read(&path).unwrap() == whole, "resumed from a cut at {fraction} differs");
+    }
+    // A clean stop (Ctrl-C) leaves a finished file that resumes to the same events.
+    let path = temp("resume-stopped.mcap");
+    let (_, outcome) = session::record(&cfg, &path, &options(), 0.01, &mut StopAt(0.17, false)).unwrap();
+    assert!(outcome.interrupted);
+    assert!(Recording::open(&path).unwrap().is_complete());
+    session::resume(&path, 0.01, &mut ()).unwrap();
+    let a: Vec<_> = Recording::open(temp("resume-whole.mcap")).unwrap().collisions().map(|r| r.unwrap()).collect();
+    let b: Vec<_> = Recording::open(&path).unwrap().collisions().map(|r| r.unwrap()).collect();
+    assert!(a == b);
+}
+
+#[test]
+fn repair_rewrites_a_cut_off_file_with_its_summary() {
+    let cfg = config("table1-n200", 0.2);
+    let whole = std::fs::read(record(&cfg, "repair-whole.mcap")).unwrap();
+    let path = temp("repair-cut.mcap");
+    std::fs::write(&path, &whole[..whole.len() * 2 / 3]).unwrap();
+    let cut = Recording::open(&path).unwrap();
+    let n_cut = cut.collisions().count();
+    let out = temp("repair-fixed.mcap");
+    cut.repair_to(&out).unwrap();
+    let fixed = Recording::open(&out).unwrap();
+    assert!(fixed.is_complete());
+    assert_eq!(fixed.collisions().count(), n_cut);
+    assert!(n_cut > 0);
+}
+
+fn open_err(bytes: &[u8], name: &str) -> RecordError {
+    let path = temp(name);
+    std::fs::write(&path, bytes).unwrap();
+    match Recording::open(&path) {
+        Err(e) => e,
+        Ok(r) => {
+            // Opened: reading must then fail cleanly or end early, never panic.
+            let _ = r.info();
+            let _ = r.replay().count();
+            panic!("{name} opened")
+        }
+    }
+}
+
+#[test]
+fn bad_files_give_clear_errors_and_never_panic() {
+    let missing = Recording::open(temp("does-not-exist.mcap")).err().unwrap();
+    assert!(missing.to_string().contains("cannot open recording"), "{missing}");
+    assert!(open_err(b"", "empty.mcap").to_string().contains("is empty"));
+    assert!(open_err(b"hello, world, not an mcap", "text.mcap").to_string().contains("not an MCAP file"));
+
+    // A valid MCAP that is not a sonopeen recording.
+    let path = temp("foreign.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let e = Recording::open(&path).err().unwrap();
+    assert!(e.to_string().contains("not a sonopeen recording"), "{e}");
+
+    // A future format version.
+    let path = temp("future.mcap");
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
+    let mut meta = std::collections::BTreeMap::new();
+    meta.insert("format_version".to_string(), "2".to_string());
+    w.write_metadata(&mcap::records::Metadata { name: "sonopeen".into(), metadata: meta }).unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let e = Recording::open(&path).err().unwrap();
+    assert!(matches!(e, RecordError::FutureVersion { found: 2, .. }), "{e}");
+    assert!(e.to_string().contains("upgrade sonopeen"));
+
+    // Corrupted bytes anywhere: an error or an early end, never a panic.
+    let whole = std::fs::read(record(&config("table1-n50", 0.1), "corrupt-src.mcap")).unwrap();
+    let mut rng = 0x9e3779b97f4a7c15u64;
+    for k in 0..40 {
+        let mut bytes = whole.clone();
+        for _ in 0..8 {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            let at = (rng % bytes.len() as u64) as usize;
+            bytes[at] ^= (rng >> 32) as u8 | 1;
+        }
+        let path = temp(&format!("corrupt-{k}.mcap"));
+        std::fs::write(&path, &bytes).unwrap();
+        eprintln!("corrupt case {k}");
+        if let Ok(r) = Recording::open(&path) {
+            let _ = r.info();
+            let _ = r.replay().take_while(|e| e.is_ok()).count();
+            let _ = r.states_at(&[0.05]);
+        }
+    }
+}
+
+#[test]
+fn recorder_options_are_validated() {
+    let cfg = config("table1-n50", 0.1);
+    let bad = RecorderOptions { keyframe_interval_s: 0.0, ..RecorderOptions::default() };
+    let e = Recorder::create(&temp("bad-options.mcap"), &cfg, &bad).err().unwrap();
+    assert!(e.to_string().contains("keyframe_interval_s"), "{e}");
+}
