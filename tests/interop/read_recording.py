@@ -12,7 +12,7 @@ import numpy as np
 from mcap.reader import make_reader
 
 COLLISION = np.dtype([("time_s", "<f8"), ("i", "<u4"), ("j", "<u4"), ("kind", "u1"), ("flags", "u1"), ("v", "<f8", 3)])
-SPHERE = np.dtype([("r", "<f8", 3), ("v", "<f8", 3), ("t", "<f8"), ("last_collision", "<f8")])
+SPHERE = np.dtype([("r", "<f8", 3), ("v", "<f8", 3), ("t", "<f8"), ("last_collision", "<f8"), ("flags", "<u8")])
 COUNTERS = np.dtype([("collisions", "<u8", 4), ("regularised", "<u8"), ("grazing", "<u8"),
                      ("pair_virial_m2_s", "<f8"), ("max_overlap_sigma", "<f8")])
 KINDS = ["pair", "side_wall", "cover", "sonotrode"]
@@ -20,7 +20,7 @@ KINDS = ["pair", "side_wall", "cover", "sonotrode"]
 
 def main(path, info_path):
     info = json.load(open(info_path))
-    assert COLLISION.itemsize == 42 and SPHERE.itemsize == 64 and COUNTERS.itemsize == 64
+    assert COLLISION.itemsize == 42 and SPHERE.itemsize == 72 and COUNTERS.itemsize == 64
     by_kind = np.zeros(4, dtype=np.int64)
     regularised = grazing = keyframes = stats = 0
     times = []
@@ -71,7 +71,8 @@ def main(path, info_path):
     assert t_key == info["last_keyframe_s"]
     assert list(counters["collisions"]) == list(by_kind), (counters["collisions"], by_kind)
     # Kinetic energy from the keyframe's lazy states, flown to the keyframe's time, against
-    # the statistics message written at the same instant.
+    # the statistics message written at the same instant. Horizontal speeds are constant in
+    # flight, free or sliding on the wall (flags bit 0); only v_z changes.
     (t_stats, ke_j, pe_j), _ = last_stats[0], last_stats[1]
     assert t_stats == t_key
     g = config.get("gravity", {}).get("g_m_s2", 9.81)

@@ -13,7 +13,7 @@ fn with_spheres(cfg: &Config, spheres: &[([f64; 3], [f64; 3])]) -> Simulation {
     cfg.shot.count = spheres.len() as u32;
     let states: Vec<LazyState> = spheres
         .iter()
-        .map(|&(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY })
+        .map(|&(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false })
         .collect();
     Simulation::from_states(&cfg, 0.0, &states).unwrap()
 }
@@ -173,5 +173,81 @@ fn falling_sphere_meets_the_vibrating_plate_where_a_brute_force_scan_does() {
             assert!(e.time <= t && e.time > t - 2.0 * dt, "{waveform:?} z0={z0}: {} vs scan {t}", e.time);
             assert!(e.after_i.v[2] - e.wall_velocity > 0.0, "leaves the plate");
         }
+    }
+}
+
+#[test]
+fn grazing_sphere_is_captured_by_an_inelastic_side_wall_and_then_slides_on_it() {
+    // No gravity, c_w = 0.2, no tangential loss, TC model on: the radial speed shrinks by
+    // 0.2 per hit while the hits come ever faster (c_w < c_T²: the collapse of §3.1), until
+    // the next hit would come within t_c and the wall captures the sphere.
+    let mut cfg = chamber(1, 0.035, 0.04, 0.0);
+    cfg.restitution.side_wall = surface(0.2, 1.0);
+    cfg.collapse.tc_s = 1e-6;
+    let rw = 0.035 - HALF;
+    let mut sim = with_spheres(&cfg, &[([rw - 1e-3, 0.0, 0.02], [0.05, 0.5, 0.0])]);
+    let mut events: Vec<Collision> = Vec::new();
+    sim.run_until(1.0, &mut events).unwrap();
+    assert!(sim.is_sliding(0), "captured");
+    assert_eq!(sim.counters().captures, 1);
+    assert!(events.len() < 20, "no chattering: {} events", events.len());
+    let capture = events.iter().find(|e| e.sliding[0]).expect("a capture event");
+    assert_eq!(capture.kind, EventKind::SideWall);
+    // Each hit before the capture multiplied the radial speed by c_w exactly.
+    let radial = |e: &Collision, v: [f64; 3]| {
+        let rho = (e.after_i.r[0].powi(2) + e.after_i.r[1].powi(2)).sqrt();
+        (v[0] * e.after_i.r[0] + v[1] * e.after_i.r[1]) / rho
+    };
+    for e in events.iter().filter(|e| !e.sliding[0]) {
+        assert!(close(-radial(e, e.after_i.v), 0.2 * radial(e, e.v_i_before), 1e-9));
+    }
+    // After the capture: on the circle ρ = R − σ/2, at the tangential speed it kept,
+    // going round at ω = v_t / rw.
+    let (r0, v0, t0) = (capture.after_i.r, capture.after_i.v, capture.time);
+    let vt = (v0[0] * v0[0] + v0[1] * v0[1]).sqrt();
+    assert!(radial(capture, v0).abs() < 1e-15, "radial velocity removed");
+    let u = radial(capture, capture.v_i_before);
+    assert!(u < 1e-6 * vt * vt / (2.0 * rw) / 0.2 + 1e-18, "captured only when the next hit would come within t_c");
+    for t in [0.25, 0.5, 1.0] {
+        let s = sim.state(0, t);
+        let phi = r0[1].atan2(r0[0]) + vt / rw * (t - t0);
+        assert!(((s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt() - rw).abs() < 1e-15);
+        assert!((s.r[0] - rw * phi.cos()).abs() < 1e-12 && (s.r[1] - rw * phi.sin()).abs() < 1e-12, "t = {t}");
+        assert!(close((s.v[0] * s.v[0] + s.v[1] * s.v[1]).sqrt(), vt, 1e-12));
+        assert_eq!(s.r[2], 0.02);
+    }
+}
+
+#[test]
+fn sliding_spheres_meet_where_the_circle_says_and_are_knocked_off_the_wall() {
+    // Two spheres sliding on the wall in opposite directions meet: the contact normal is
+    // the chord between them, which points slightly into the wall, so the elastic impulse
+    // sends both into the wall and off it, and later inelastic wall hits dissipate.
+    let mut cfg = chamber(2, 0.035, 0.04, 0.0);
+    cfg.restitution.side_wall = surface(0.2, 1.0);
+    cfg.collapse.tc_s = 1e-6;
+    let rw = 0.035 - HALF;
+    let at = |phi: f64, z: f64| [rw * phi.cos(), rw * phi.sin(), z];
+    let tangent = |phi: f64, v: f64| [-v * phi.sin(), v * phi.cos(), 0.0];
+    let states = vec![
+        LazyState { r: at(0.0, 0.02), v: tangent(0.0, 0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true },
+        LazyState { r: at(1.0, 0.02), v: tangent(1.0, -0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true },
+    ];
+    let mut sim = Simulation::from_states(&cfg, 0.0, &states).unwrap();
+    let mut events: Vec<Collision> = Vec::new();
+    sim.run_until(0.2, &mut events).unwrap();
+    let first = &events[0];
+    assert_eq!(first.kind, EventKind::Pair);
+    // They meet when the chord between them is σ: 2 rw sin(Δφ/2) = σ, Δφ closing at 2v/rw.
+    let dphi = 2.0 * (0.003 / (2.0 * rw)).asin();
+    let expected = (1.0 - dphi) / (0.8 / rw);
+    assert!(close(first.time, expected, 1e-9), "{} vs {expected}", first.time);
+    assert_eq!(first.sliding, [false, false], "knocked off by the impulse");
+    assert!(events[1..].iter().any(|e| e.kind == EventKind::SideWall), "knocked into the wall");
+    assert!(sim.max_overlap_now() < 1e-9 && sim.counters().max_overlap_sigma < 1e-9);
+    let ke: f64 = sim.states().iter().map(|s| s.v.iter().map(|x| x * x).sum::<f64>()).sum();
+    assert!(ke <= 2.0 * 0.16 * (1.0 + 1e-12) && ke > 0.9 * 2.0 * 0.16, "{ke}");
+    for s in sim.states() {
+        assert!((s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt() <= rw * (1.0 + 1e-12));
     }
 }

@@ -15,15 +15,19 @@ fn cw_0_20_preset_runs_one_simulated_second_without_stalling() {
     let c = sim.counters();
     let share = c.regularised as f64 / c.total() as f64;
     println!(
-        "c_w = 0.2: {} collisions in 1 s ({} side wall), {} regularised ({:.1} %): spheres trapped on the side wall \
-         would otherwise collapse (c_w/c_T^2 = 0.2 < 1 makes grazing wall hits accumulate)",
+        "c_w = 0.2: {} collisions in 1 s ({} side wall), {} regularised ({:.1} %), {} wall captures: on the curved \
+         wall c_w/c_T^2 = 0.2 < 1 makes grazing hits accumulate (inelastic collapse); the TC model keeps pairs \
+         from collapsing and the wall captures spheres into sliding instead of chattering",
         c.total(),
         c.of(sonopeen_engine::EventKind::SideWall),
         c.regularised,
-        100.0 * share
+        100.0 * share,
+        c.captures
     );
     assert_eq!(sim.time(), 1.0);
     assert!(c.regularised > 0, "the TC model must have been needed");
+    assert!(c.captures > 0, "the wall must have captured spheres");
+    assert!(c.total() < 2_000_000, "no chattering: {} collisions in 1 s", c.total());
     assert!(c.max_overlap_sigma < 1e-9);
     assert!(sim.max_overlap_now() < 1e-9);
     assert!(sim.kinetic_energy() > 0.0);

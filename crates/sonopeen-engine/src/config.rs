@@ -59,6 +59,17 @@ pub enum Domain {
     },
 }
 
+impl Domain {
+    /// Radius of the circle on which the centres of spheres touching the side wall lie,
+    /// R − σ/2; zero for a periodic box.
+    pub fn centre_radius(&self, sigma: f64) -> f64 {
+        match *self {
+            Domain::Chamber { radius_m, .. } => radius_m - 0.5 * sigma,
+            Domain::PeriodicBox { .. } => 0.0,
+        }
+    }
+}
+
 /// The shot.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

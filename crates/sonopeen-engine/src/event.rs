@@ -77,6 +77,8 @@ pub struct Collision {
     pub after_i: State,
     /// State of sphere j just after (equal to `after_i` for a wall).
     pub after_j: State,
+    /// Whether spheres i and j slide on the side wall after the event.
+    pub sliding: [bool; 2],
     /// Sonotrode velocity at the impact, m/s (zero for other kinds).
     pub wall_velocity: f64,
 }

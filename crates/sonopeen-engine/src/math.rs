@@ -22,6 +22,37 @@ pub fn free_flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64) -> ([f64; 3], [f64
     )
 }
 
+/// Position and velocity after `dt` of a sphere *sliding* on the side wall: its centre runs
+/// on the circle of radius `rw` (= R − σ/2) at constant angular velocity, while its height
+/// follows the usual parabola:
+///
+/// φ(t + dt) = φ + ω dt with φ = atan2(y, x), ω = (x v_y − y v_x) / rw²,
+/// ρ = rw (cos φ, sin φ), v_ρ = ω rw (−sin φ, cos φ), z and v_z as in [`free_flight`].
+///
+/// This is the limit of infinitely many ever-shallower wall hits (the collapse that a
+/// curved inelastic wall causes, §3.1 of Micoulaut et al.): the radial velocity has gone,
+/// the tangential one is kept, and the wall supplies the centripetal force.
+#[inline]
+pub fn slide_flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64, rw: f64) -> ([f64; 3], [f64; 3]) {
+    let omega = (r[0] * v[1] - r[1] * v[0]) / (rw * rw);
+    let phi = r[1].atan2(r[0]) + omega * dt;
+    let (s, c) = phi.sin_cos();
+    (
+        [rw * c, rw * s, r[2] + (v[2] - 0.5 * g * dt) * dt],
+        [-omega * rw * s, omega * rw * c, v[2] - g * dt],
+    )
+}
+
+/// A sphere's flight: [`slide_flight`] on the wall of radius `slide` if it slides there,
+/// [`free_flight`] otherwise.
+#[inline(always)]
+pub fn flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64, slide: Option<f64>) -> ([f64; 3], [f64; 3]) {
+    match slide {
+        None => free_flight(r, v, g, dt),
+        Some(rw) => slide_flight(r, v, g, dt, rw),
+    }
+}
+
 /// The first time τ ≥ 0 at which the gap f(τ) = c + b τ + a τ² enters contact, that is
 /// becomes ≤ 0 while decreasing; `f64::INFINITY` if it never does.
 ///

@@ -22,13 +22,21 @@
 //! eq (5)) on the normal relative speed at contact, and a tangential coefficient c_T on the
 //! tangential relative velocity (the minimal model of §2.2). The TC model (Luding &
 //! McNamara 1998) makes a collision elastic when either partner collided less than t_c ago.
+//!
+//! ## Sliding on the side wall
+//! A sphere leaving the side wall so slowly that its next hit on the curved wall would come
+//! within t_c is captured: it slides on the wall ([`crate::math::slide_flight`]), the limit of
+//! the inelastic collapse that c_w < c_T² causes there, instead of chattering. Its pairs are
+//! found by conservative advancement (`sliding_pair_time`), windowed up to the predicting
+//! sphere's next cell exit; a collision knocks it off, and the wall's own impulse follows at
+//! once if the collision pushed it into the wall.
 
 use crate::calendar::Calendar;
 use crate::cells::Grid;
 use crate::config::{Config, ConfigError, Domain, Surface};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
-use crate::math::{dot, first_entry, free_flight, sub};
+use crate::math::{dot, first_entry, flight, free_flight, sub};
 use crate::sonotrode::{Plate, Vertical};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -38,6 +46,14 @@ const SIDE_WALL: u32 = u32::MAX - 1;
 const COVER: u32 = u32::MAX - 2;
 const SONOTRODE: u32 = u32::MAX - 3;
 const NO_PARTNER: u32 = u32::MAX;
+/// Partner code of a re-prediction: a search near a sliding sphere that ran out of
+/// iterations before its window ended resumes from there.
+const RECHECK: u32 = u32::MAX - 4;
+
+/// Iterations of the sliding-pair search before it defers to a re-check.
+const SLIDE_SEARCH_ITERATIONS: u32 = 400;
+/// Gap, in diameters, at which the sliding-pair search declares contact.
+const SLIDE_CONTACT_TOLERANCE: f64 = 1e-11;
 
 /// A sphere's state as the engine holds it: what a keyframe must store to resume exactly.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -50,6 +66,9 @@ pub struct LazyState {
     pub t: f64,
     /// Time of its last collision, s (−∞ if none); the TC model needs it.
     pub last_collision: f64,
+    /// True while the sphere slides on the side wall ([`crate::math::slide_flight`]).
+    #[serde(default)]
+    pub sliding: bool,
 }
 
 /// Running totals, reset by [`Simulation::reset_counters`].
@@ -65,6 +84,11 @@ pub struct Counters {
     pub stale: u64,
     /// Predicted contacts found not approaching when processed (round-off; no impulse).
     pub grazing: u64,
+    /// Spheres captured by the side wall: from then on they slide on it (the limit of the
+    /// inelastic collapse on the curved wall), until a collision knocks them off.
+    pub captures: u64,
+    /// Searches near sliding spheres deferred to a later re-check (bookkeeping).
+    pub rechecks: u64,
     /// Collisional virial of sphere pairs, Σ (r_i − r_j)·Δv_i, m²/s. The pressure follows as
     /// P V = N k T + m Σ / (3 t).
     pub pair_virial_m2_s: f64,
@@ -148,6 +172,12 @@ pub struct Simulation {
     /// Surfaces in [`EventKind`] order.
     surfaces: [Surface; 4],
     p: Vec<Sphere>,
+    /// Whether each sphere slides on the side wall.
+    sliding: Vec<bool>,
+    /// Number of spheres sliding now.
+    n_sliding: usize,
+    /// Radius of the circle the centres of sliding spheres run on, R − σ/2 (0 in a box).
+    rw: f64,
     ucell: Vec<[i32; 3]>,
     last: Vec<f64>,
     slot: Vec<Slot>,
@@ -156,6 +186,8 @@ pub struct Simulation {
     time: f64,
     counters: Counters,
     stall: (f64, u32),
+    /// Where sliding-pair searches start at the earliest: −∞, except while re-checking.
+    search_from: f64,
 }
 
 impl Simulation {
@@ -170,7 +202,7 @@ impl Simulation {
         let states: Vec<LazyState> = r
             .into_iter()
             .zip(v)
-            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY })
+            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false })
             .collect();
         Ok(Self::build(config, 0.0, &states))
     }
@@ -192,9 +224,9 @@ impl Simulation {
     fn build(config: &Config, time: f64, states: &[LazyState]) -> Simulation {
         let sigma = config.shot.diameter_m;
         let n = states.len();
+        let rw = config.domain.centre_radius(sigma);
         let (walls, grid) = match config.domain {
-            Domain::Chamber { radius_m, height_m } => {
-                let rw = radius_m - 0.5 * sigma;
+            Domain::Chamber { height_m, .. } => {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], sigma, false, n);
@@ -216,6 +248,9 @@ impl Simulation {
             plate: Plate::new(&config.sonotrode),
             surfaces: [r.pair, r.side_wall, r.cover, r.sonotrode],
             p: Vec::with_capacity(n),
+            sliding: states.iter().map(|s| s.sliding && rw > 0.0).collect(),
+            n_sliding: states.iter().filter(|s| s.sliding && rw > 0.0).count(),
+            rw,
             ucell: Vec::with_capacity(n),
             last: Vec::with_capacity(n),
             slot: vec![
@@ -227,10 +262,12 @@ impl Simulation {
             time,
             counters: Counters::default(),
             stall: (f64::NAN, 0),
+            search_from: f64::NEG_INFINITY,
         };
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
-            let (r_now, _) = free_flight(s.r, s.v, sim.g, time - s.t);
+            let slide = (s.sliding && rw > 0.0).then_some(rw);
+            let (r_now, _) = flight(s.r, s.v, sim.g, time - s.t, slide);
             let c = sim.grid.coords_of(r_now);
             let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
             sim.grid.insert(cell as usize, i as u32);
@@ -300,9 +337,26 @@ impl Simulation {
 
     /// Sphere i's state at time t ≥ its time stamp.
     pub fn state(&self, i: usize, t: f64) -> State {
-        let p = &self.p[i];
-        let (r, v) = free_flight(p.r, p.v, self.g, t - p.t);
+        let (r, v) = self.at(i, t);
         State { r, v }
+    }
+
+    /// Sphere i's position and velocity at t, on its flight (free or sliding).
+    #[inline(always)]
+    fn at(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
+        let p = &self.p[i];
+        flight(p.r, p.v, self.g, t - p.t, self.slide(i))
+    }
+
+    /// The radius of the circle sphere i slides on, if it slides.
+    #[inline(always)]
+    fn slide(&self, i: usize) -> Option<f64> {
+        self.sliding[i].then_some(self.rw)
+    }
+
+    /// Whether sphere i slides on the side wall now.
+    pub fn is_sliding(&self, i: usize) -> bool {
+        self.sliding[i]
     }
 
     /// Every sphere's state at the current time.
@@ -315,7 +369,8 @@ impl Simulation {
         self.p
             .iter()
             .zip(&self.last)
-            .map(|(p, &last)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last })
+            .zip(&self.sliding)
+            .map(|((p, &last), &sliding)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding })
             .collect()
     }
 
@@ -433,6 +488,7 @@ impl Simulation {
     #[inline(always)]
     fn pair_time(&self, i: usize, k: usize) -> f64 {
         let (pi, pk) = (&self.p[i], &self.p[k]);
+        debug_assert!(!self.sliding[i] && !self.sliding[k]);
         let tr = if pi.t > pk.t { pi.t } else { pk.t };
         let (ri, vi) = free_flight(pi.r, pi.v, self.g, tr - pi.t);
         let (rk, vk) = free_flight(pk.r, pk.v, self.g, tr - pk.t);
@@ -448,16 +504,69 @@ impl Simulation {
         if b < 0.0 && disc >= 0.0 { tr + tau } else { f64::INFINITY }
     }
 
+    /// First contact, before `t_end`, of spheres i and k when at least one slides on the
+    /// wall: their gap is no longer a polynomial, so it is found by conservative
+    /// advancement. With D the centre distance, |D′| ≤ V (the sum of the constant
+    /// horizontal speeds and the constant relative vertical speed) and |D″| ≤ A =
+    /// (ω_i² + ω_k²) rw + V²/σ while D ≥ σ, so D(τ + s) ≥ D + D′ s − ½ A s² and the step s
+    /// that zeroes this bound, s = (D′ + √(D′² + 2A gap)) / A, can never pass a contact. It
+    /// converges like Newton's method on a head-on approach. Contact is declared at a gap of
+    /// [`SLIDE_CONTACT_TOLERANCE`] diameters while approaching. The search starts at the
+    /// later time stamp, so its result is a symmetric function of the two lazy states.
+    ///
+    /// Returns the time and whether it is a contact (true) or a point where the search ran
+    /// out of iterations and must be resumed (false).
+    fn sliding_pair_time(&self, i: usize, k: usize, t_end: f64) -> Option<(f64, bool)> {
+        let (pi, pk) = (&self.p[i], &self.p[k]);
+        let mut tau = pi.t.max(pk.t).max(self.search_from);
+        if tau >= t_end {
+            return None;
+        }
+        let sigma = 2.0 * self.half_sigma;
+        let (_, vi) = self.at(i, tau);
+        let (_, vk) = self.at(k, tau);
+        let h = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1]).sqrt();
+        let speed = h(vi) + h(vk) + (vi[2] - vk[2]).abs();
+        let omega2 = |j: usize, v: [f64; 3]| if self.sliding[j] { (v[0] * v[0] + v[1] * v[1]) / (self.rw * self.rw) } else { 0.0 };
+        let accel = (omega2(i, vi) + omega2(k, vk)) * self.rw + speed * speed / sigma;
+        let tol = SLIDE_CONTACT_TOLERANCE * sigma;
+        for _ in 0..SLIDE_SEARCH_ITERATIONS {
+            let (ri, vi) = self.at(i, tau);
+            let (rk, vk) = self.at(k, tau);
+            let d = sub(rk, ri);
+            let dist = dot(d, d).sqrt();
+            let rate = dot(d, sub(vk, vi)) / dist;
+            let gap = dist - sigma;
+            if gap <= tol && rate < 0.0 {
+                return Some((tau, true));
+            }
+            let slack = gap.max(0.0) + tol;
+            let step = if accel > 0.0 {
+                (rate + (rate * rate + 2.0 * accel * slack).sqrt()) / accel
+            } else if rate < 0.0 {
+                slack / -rate
+            } else {
+                return None;
+            };
+            tau += step.max(f64::EPSILON * tau.abs());
+            if tau >= t_end {
+                return None;
+            }
+        }
+        Some((tau, false))
+    }
+
     /// Sphere i's earliest wall contact and which wall, from its own time stamp.
     fn wall_time(&self, i: usize) -> (f64, u32) {
         let Walls::Chamber { rw2, cover_z } = self.walls else { return (f64::INFINITY, NO_PARTNER) };
         let p = &self.p[i];
-        // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane.
-        let side = first_entry(
+        // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane. A sliding
+        // sphere is on it already.
+        let side = if self.sliding[i] { f64::INFINITY } else { first_entry(
             rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]),
             -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
             -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
-        );
+        ) };
         // Cover, eq (3): gap (H − σ/2) − z(τ).
         let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * self.g);
         let mut best = (p.t + side, SIDE_WALL);
@@ -473,23 +582,34 @@ impl Simulation {
         best
     }
 
-    /// Earliest collision of i with the spheres in one cell, folded into `best`.
+    /// Earliest collision of i with the spheres in one cell, folded into `best`. Pairs with
+    /// a sliding sphere are searched up to `window` (and the best so far) only; with
+    /// `sliding_only`, other pairs are skipped.
     #[inline(always)]
-    fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32)) {
+    fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
+        let me_sliding = self.sliding[i];
         for &k in self.grid.members(cell) {
-            if k as usize != i {
-                let t = self.pair_time(i, k as usize);
+            let k = k as usize;
+            if k == i {
+                continue;
+            }
+            if me_sliding || self.sliding[k] {
+                if let Some((t, contact)) = self.sliding_pair_time(i, k, best.0.min(window)) {
+                    if t < best.0 {
+                        *best = if contact { (t, k as u32, self.p[k].count) } else { (t, RECHECK, 0) };
+                    }
+                }
+            } else if !sliding_only {
+                let t = self.pair_time(i, k);
                 if t < best.0 {
-                    *best = (t, k, self.p[k as usize].count);
+                    *best = (t, k as u32, self.p[k].count);
                 }
             }
         }
     }
 
-    /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
-    fn predict(&mut self, i: usize) {
-        let (tw, w) = self.wall_time(i);
-        let mut best = (tw, w, 0u32);
+    /// Scans the 27-cell stencil of sphere i (all pairs, or only those with a sliding sphere).
+    fn scan_stencil(&self, i: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
         let st = self.grid.stencil(self.ucell[i]);
         for &z in &st[2] {
             if z < 0 {
@@ -501,53 +621,97 @@ impl Simulation {
                 }
                 for &x in &st[0] {
                     if x >= 0 {
-                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best);
+                        self.scan_cell(i, self.grid.linear(x, y, z), best, window, sliding_only);
                     }
                 }
             }
         }
+    }
+
+    /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
+    fn predict(&mut self, i: usize) {
+        let (tw, w) = self.wall_time(i);
+        let mut best = (tw, w, 0u32);
+        let (t_cross, face) = self.crossing_time(i);
+        self.scan_stencil(i, &mut best, t_cross, false);
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
         s.partner = best.1;
         s.partner_count = best.2;
-        self.update_crossing(i);
+        s.t_cross = t_cross;
+        s.face = face;
+        self.cal.set(i, s.t_event.min(t_cross));
     }
 
-    /// Recomputes when sphere i leaves its cell, and its calendar entry.
+    /// When sphere i leaves its cell, and through which face.
     ///
     /// Unlike contacts, cell exits are solved from the current time, not from the sphere's
     /// time stamp: since its stamp a sphere may well have left and re-entered through the
     /// same face, which the overlap rule of [`first_entry`] would mistake for a crossing
-    /// now. Exits only decide which cells are scanned, never when a collision happens, so
-    /// this keeps every collision time a pure function of the lazy states.
-    fn update_crossing(&mut self, i: usize) {
-        let p = &self.p[i];
-        let (r, v) = free_flight(p.r, p.v, self.g, self.time - p.t);
+    /// now. Exits only decide which cells are scanned, never when a collision happens.
+    fn crossing_time(&self, i: usize) -> (f64, u8) {
+        let (r, v) = self.at(i, self.time);
         let c = self.ucell[i];
         let mut best = (f64::INFINITY, 0u8);
+        let sliding = self.sliding[i];
         for a in 0..3 {
             let lo = self.grid.lower(a, c[a]);
             let hi = self.grid.lower(a, c[a] + 1);
-            let acc = if a == 2 { -self.g } else { 0.0 };
-            // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
-            if !self.grid.is_outer_face(a, c[a], -1) {
-                let t = first_entry(r[a] - lo, v[a], 0.5 * acc);
-                if t < best.0 {
-                    best = (t, 2 * a as u8);
+            for (dir, face) in [(-1, 2 * a as u8), (1, 2 * a as u8 + 1)] {
+                if self.grid.is_outer_face(a, c[a], dir) {
+                    continue;
                 }
-            }
-            if !self.grid.is_outer_face(a, c[a], 1) {
-                let t = first_entry(hi - r[a], -v[a], -0.5 * acc);
+                let plane = if dir < 0 { lo } else { hi };
+                let t = if sliding && a < 2 {
+                    self.circle_exit(r, v, a, plane, dir)
+                } else {
+                    let acc = if a == 2 { -self.g } else { 0.0 };
+                    // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
+                    if dir < 0 { first_entry(r[a] - lo, v[a], 0.5 * acc) } else { first_entry(hi - r[a], -v[a], -0.5 * acc) }
+                };
                 if t < best.0 {
-                    best = (t, 2 * a as u8 + 1);
+                    best = (t, face);
                 }
             }
         }
-        let t_cross = self.time + best.0;
-        let s = &mut self.slot[i];
-        s.t_cross = t_cross;
-        s.face = best.1;
-        self.cal.set(i, s.t_event.min(t_cross));
+        (self.time + best.0, best.1)
+    }
+
+    /// Time until a sphere sliding on the circle of radius rw, at (r, v) now, crosses the
+    /// plane x_a = `plane` moving in direction `dir`: the angles where rw cos φ (or rw sin φ)
+    /// equals the plane, reached going round at ω. A root at the current point (the face
+    /// just crossed) is skipped.
+    fn circle_exit(&self, r: [f64; 3], v: [f64; 3], a: usize, plane: f64, dir: i32) -> f64 {
+        use std::f64::consts::{PI, TAU};
+        let rw = self.rw;
+        let omega = (r[0] * v[1] - r[1] * v[0]) / (rw * rw);
+        if omega == 0.0 || plane.abs() >= rw {
+            return f64::INFINITY;
+        }
+        let phi = r[1].atan2(r[0]);
+        let roots = if a == 0 {
+            let th = (plane / rw).acos();
+            [th, -th]
+        } else {
+            let th = (plane / rw).asin();
+            [th, PI - th]
+        };
+        let mut best = f64::INFINITY;
+        for th in roots {
+            // The sphere crosses this plane in direction `dir` only if its velocity there
+            // points that way.
+            let vel = if a == 0 { -omega * th.sin() } else { omega * th.cos() };
+            if (vel > 0.0) != (dir > 0) {
+                continue;
+            }
+            let mut delta = if omega > 0.0 { th - phi } else { phi - th };
+            delta = delta.rem_euclid(TAU);
+            if delta < 1e-12 {
+                delta += TAU;
+            }
+            best = best.min(delta / omega.abs());
+        }
+        best
     }
 
     fn process<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
@@ -561,6 +725,12 @@ impl Simulation {
             COVER => self.collide_wall(i, t, EventKind::Cover, sink),
             SONOTRODE => self.collide_wall(i, t, EventKind::Sonotrode, sink),
             NO_PARTNER => unreachable!("an entry with no partner has an infinite time"),
+            RECHECK => {
+                self.counters.rechecks += 1;
+                self.search_from = t;
+                self.predict(i);
+                self.search_from = f64::NEG_INFINITY;
+            }
             j => {
                 if self.p[j as usize].count != s.partner_count {
                     self.counters.stale += 1;
@@ -585,8 +755,14 @@ impl Simulation {
         self.grid.remove(old, i as u32);
         self.grid.insert(new, i as u32);
         self.p[i].cell = new as u32;
+        if self.sliding[i] {
+            // All of a sliding sphere's pairs are windowed searches: redo them all.
+            self.predict(i);
+            return;
+        }
         let s = self.slot[i];
         let mut best = (s.t_event, s.partner, s.partner_count);
+        let (t_cross, face) = self.crossing_time(i);
         // The stencil of the new cell, with axis a narrowed to the layer ahead.
         let mut st = self.grid.stencil(c);
         let ahead = st[a][(1 + dir) as usize];
@@ -601,23 +777,30 @@ impl Simulation {
                 }
                 for &x in &st[0] {
                     if x >= 0 {
-                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best);
+                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best, t_cross, false);
                     }
                 }
             }
+        }
+        // Searches against sliding spheres were windowed up to this crossing: renew them
+        // over the whole stencil.
+        if self.n_sliding > 0 {
+            self.scan_stencil(i, &mut best, t_cross, true);
         }
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
         s.partner = best.1;
         s.partner_count = best.2;
-        self.update_crossing(i);
+        s.t_cross = t_cross;
+        s.face = face;
+        self.cal.set(i, s.t_event.min(t_cross));
     }
 
     /// Brings sphere i's lazy state to time t.
     #[inline]
     fn advance(&mut self, i: usize, t: f64) {
+        let (r, v) = self.at(i, t);
         let p = &mut self.p[i];
-        let (r, v) = free_flight(p.r, p.v, self.g, t - p.t);
         p.r = r;
         p.v = v;
         p.t = t;
@@ -658,7 +841,7 @@ impl Simulation {
         let u = sub(vi0, vj0);
         let un = dot(u, n);
         if un <= 0.0 {
-            self.grazed(EventKind::Pair, t, i, Some(j), vi0, vj0, 0.0, sink);
+            self.grazed(EventKind::Pair, t, i, Some(j), vi0, vj0, 0.0, true, sink);
             return;
         }
         let regularised = self.regularise(t, i, Some(j));
@@ -674,7 +857,95 @@ impl Simulation {
         }
         // (r_i − r_j)·Δv_i = −d·Δv_i.
         self.counters.pair_virial_m2_s -= dot(d, dv);
-        self.finish(EventKind::Pair, regularised, c, t, i, Some(j), vi0, vj0, dv, 0.0, sink);
+        // A sphere that slid on the wall is knocked off it by the impulse, then meets the
+        // wall again at once if pushed into it (or stays on it if barely moved).
+        let was_sliding = [self.sliding[i], self.sliding[j]];
+        self.set_sliding(i, false);
+        self.set_sliding(j, false);
+        self.finish(EventKind::Pair, regularised, c, t, i, Some(j), vi0, vj0, dv, 0.0, false, sink);
+        for (k, was) in [(i, was_sliding[0]), (j, was_sliding[1])] {
+            if was {
+                self.wall_contact(k, t, sink);
+            }
+        }
+        self.predict(i);
+        self.predict(j);
+    }
+
+    fn set_sliding(&mut self, i: usize, sliding: bool) {
+        if self.sliding[i] != sliding {
+            self.sliding[i] = sliding;
+            if sliding {
+                self.n_sliding += 1;
+            } else {
+                self.n_sliding -= 1;
+            }
+        }
+    }
+
+    /// The side wall's outward unit normal at a position.
+    #[inline]
+    fn wall_normal(r: [f64; 3]) -> [f64; 3] {
+        let rho = (r[0] * r[0] + r[1] * r[1]).sqrt();
+        [r[0] / rho, r[1] / rho, 0.0]
+    }
+
+    /// Whether the side wall captures a sphere leaving it with velocity v: its inward speed
+    /// is so small that its next hit on the curved wall would come within t_c. Those hits
+    /// would follow ever faster (with c_w < c_T² they accumulate: the inelastic collapse of
+    /// §3.1), so the sphere goes straight to their limit and slides on the wall, keeping its
+    /// tangential velocity. The radial kinetic energy given up is below ½ m u*², with
+    /// u* = t_c v_t² / 2(R − σ/2), about 10⁻¹⁰ of the sphere's.
+    fn capturable(&self, v: [f64; 3], n: [f64; 3]) -> bool {
+        if self.tc <= 0.0 || matches!(self.surfaces[EventKind::SideWall as usize], Surface::Constant { c, .. } if c >= 1.0) {
+            return false;
+        }
+        let vn = dot(v, n);
+        if vn > 0.0 {
+            return false;
+        }
+        let (tx, ty) = (v[0] - vn * n[0], v[1] - vn * n[1]);
+        let u_star = self.tc * (tx * tx + ty * ty) / (2.0 * self.rw);
+        -vn <= u_star
+    }
+
+    /// A sphere at the wall just knocked off its slide: if its velocity points into the
+    /// wall, the wall's impulse follows at once (eq 1); if it barely leaves, the wall
+    /// captures it again without an impulse (reported as a grazing side-wall event).
+    fn wall_contact<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
+        let n = Self::wall_normal(self.p[i].r);
+        let v = self.p[i].v;
+        if dot(v, n) > 0.0 {
+            self.side_wall_impulse(i, t, sink);
+        } else if self.capturable(v, n) {
+            let vn = dot(v, n);
+            self.p[i].v = [v[0] - vn * n[0], v[1] - vn * n[1], v[2]];
+            self.set_sliding(i, true);
+            self.counters.captures += 1;
+            self.grazed(EventKind::SideWall, t, i, None, v, [0.0; 3], 0.0, false, sink);
+        }
+    }
+
+    /// Eq (1) on sphere i (already at the wall, at time t), then the capture test.
+    fn side_wall_impulse<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
+        let v0 = self.p[i].v;
+        let n = Self::wall_normal(self.p[i].r);
+        let vn = dot(v0, n);
+        let regularised = self.regularise(t, i, None);
+        let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
+        let mut v = [0.0; 3];
+        for a in 0..3 {
+            let vt = v0[a] - vn * n[a];
+            v[a] = v0[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
+        }
+        if self.capturable(v, n) {
+            let vr = dot(v, n);
+            v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
+            self.set_sliding(i, true);
+            self.counters.captures += 1;
+        }
+        self.p[i].v = v;
+        self.finish(EventKind::SideWall, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], 0.0, false, sink);
     }
 
     /// Eqs (1)–(3) with tangential restitution for a static or vertically moving wall.
@@ -701,13 +972,19 @@ impl Simulation {
         let vn = dot(v0, n) - wall_v;
         if vn <= 0.0 {
             let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
-            self.grazed(kind, t, i, None, v0, [0.0; 3], plate_v, sink);
+            self.grazed(kind, t, i, None, v0, [0.0; 3], plate_v, true, sink);
+            return;
+        }
+        if kind == EventKind::SideWall {
+            self.side_wall_impulse(i, t, sink);
+            self.predict(i);
             return;
         }
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(kind, vn, regularised);
         // v' = v − (1 + c) v_n n̂ − (1 − c_T) v_t, with v_t = v − (v·n̂) n̂ the tangential part
-        // (the walls do not move tangentially).
+        // (the walls do not move tangentially). A sliding sphere stays on the side wall:
+        // these impulses change v_z and scale its tangential velocity only.
         let vdn = dot(v0, n);
         let mut v = [0.0; 3];
         for a in 0..3 {
@@ -716,7 +993,7 @@ impl Simulation {
         }
         self.p[i].v = v;
         let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
-        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, sink);
+        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, true, sink);
     }
 
     /// A predicted contact that turned out not to approach: no impulse, no counter moved
@@ -732,6 +1009,7 @@ impl Simulation {
         vi0: [f64; 3],
         vj0: [f64; 3],
         wall_velocity: f64,
+        predict: bool,
         sink: &mut S,
     ) {
         self.counters.grazing += 1;
@@ -750,11 +1028,14 @@ impl Simulation {
             delta_v: [0.0; 3],
             after_i,
             after_j,
+            sliding: [self.sliding[i], j.is_some_and(|j| self.sliding[j])],
             wall_velocity,
         });
-        self.predict(i);
-        if let Some(j) = j {
-            self.predict(j);
+        if predict {
+            self.predict(i);
+            if let Some(j) = j {
+                self.predict(j);
+            }
         }
     }
 
@@ -779,6 +1060,7 @@ impl Simulation {
         vj0: [f64; 3],
         delta_v: [f64; 3],
         wall_velocity: f64,
+        predict: bool,
         sink: &mut S,
     ) {
         self.counters.collisions[kind as usize] += 1;
@@ -807,11 +1089,14 @@ impl Simulation {
             delta_v,
             after_i,
             after_j,
+            sliding: [self.sliding[i], j.is_some_and(|j| self.sliding[j])],
             wall_velocity,
         });
-        self.predict(i);
-        if let Some(j) = j {
-            self.predict(j);
+        if predict {
+            self.predict(i);
+            if let Some(j) = j {
+                self.predict(j);
+            }
         }
     }
 }

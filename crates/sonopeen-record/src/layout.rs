@@ -35,6 +35,10 @@ pub const METADATA_NAME: &str = "sonopeen";
 /// Flag bits of [`CollisionRecord::flags`].
 pub const FLAG_REGULARISED: u8 = 1;
 pub const FLAG_GRAZING: u8 = 2;
+/// Sphere i slides on the side wall after the event.
+pub const FLAG_SLIDING_I: u8 = 4;
+/// Sphere j slides on the side wall after the event.
+pub const FLAG_SLIDING_J: u8 = 8;
 
 /// One collision, 42 bytes.
 ///
@@ -56,7 +60,8 @@ pub struct CollisionRecord {
     pub j: u32,
     /// 0 pair, 1 side wall, 2 cover, 3 sonotrode.
     pub kind: u8,
-    /// Bit 0: made elastic by the TC model. Bit 1: grazing (no impulse).
+    /// Bit 0: made elastic by the TC model. Bit 1: grazing (no impulse). Bits 2 and 3:
+    /// sphere i, j slides on the side wall after the event.
     pub flags: u8,
     /// Wall: velocity of sphere i just after, m/s. Pair: Δv = v_i' − v_i = v_j − v_j', m/s.
     pub v: [f64; 3],
@@ -73,7 +78,10 @@ impl CollisionRecord {
             i: e.i,
             j: e.j,
             kind: e.kind as u8,
-            flags: (e.regularised as u8) * FLAG_REGULARISED | (e.grazing as u8) * FLAG_GRAZING,
+            flags: (e.regularised as u8) * FLAG_REGULARISED
+                | (e.grazing as u8) * FLAG_GRAZING
+                | (e.sliding[0] as u8) * FLAG_SLIDING_I
+                | (e.sliding[1] as u8) * FLAG_SLIDING_J,
             v: if e.kind == EventKind::Pair { e.delta_v } else { e.after_i.v },
         }
     }
@@ -84,7 +92,7 @@ impl CollisionRecord {
     }
 }
 
-/// One sphere's lazy state in a keyframe, 64 bytes.
+/// One sphere's lazy state in a keyframe, 72 bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 #[repr(C, packed)]
 pub struct SphereRecord {
@@ -94,22 +102,27 @@ pub struct SphereRecord {
     pub t: f64,
     /// Its last collision, s (−∞ if none).
     pub last_collision: f64,
+    /// Bit 0: the sphere slides on the side wall.
+    pub flags: u64,
 }
 
 impl From<LazyState> for SphereRecord {
     fn from(s: LazyState) -> Self {
-        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision }
+        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, flags: s.sliding as u64 }
     }
 }
 
 impl From<SphereRecord> for LazyState {
     fn from(s: SphereRecord) -> Self {
-        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision }
+        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, sliding: s.flags & 1 != 0 }
     }
 }
 
+/// Size of one encoded [`SphereRecord`].
+pub const SPHERE_RECORD_LEN: usize = std::mem::size_of::<SphereRecord>();
+
 /// The engine's physical running totals, 64 bytes. Its bookkeeping counts (cell
-/// crossings, stale calendar entries) are left out: they depend on the calendar's history,
+/// crossings, stale calendar entries, re-checks, wall captures) are left out: they depend on the calendar's history,
 /// not on the trajectory, and would make a resumed recording differ from the original.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 #[repr(C, packed)]
@@ -141,6 +154,8 @@ impl From<CountersRecord> for Counters {
             regularised: c.regularised,
             crossings: 0,
             stale: 0,
+            captures: 0,
+            rechecks: 0,
             grazing: c.grazing,
             pair_virial_m2_s: c.pair_virial_m2_s,
             max_overlap_sigma: c.max_overlap_sigma,
@@ -177,16 +192,19 @@ u64 count, then count records of 42 bytes:
   f64 time_s; u32 i; u32 j (0xFFFFFFFF for a wall); u8 kind (0 pair, 1 side wall, 2 cover,
   3 sonotrode); u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
   f64 v[3]: for a wall, the velocity of i just after (m/s); for a pair, dv with
-  v_i' = v_i + dv and v_j' = v_j - dv.
+  v_i' = v_i + dv and v_j' = v_j - dv. Flags bits 2 and 3: i, j slide on the side wall after.
 Positions and pre-impact velocities are not stored: they follow from each sphere's previous
-state by free flight, r(t) = r + v dt - g dt^2/2 z, v(t) = v - g dt z (dt = t - t_prev).
+state by free flight, r(t) = r + v dt - g dt^2/2 z, v(t) = v - g dt z (dt = t - t_prev), or, for a
+sphere sliding on the side wall, on the circle of radius R - sigma/2 at angular velocity
+(x v_y - y v_x)/(R - sigma/2)^2 with z as above.
 Bincode 1 (legacy, fixint) of Vec<CollisionRecord>.";
 
 pub const KEYFRAMES_SCHEMA_TEXT: &str = "\
 sonopeen.Keyframe.v1: the full state of every sphere, little-endian, no padding.
 f64 time_s; counters (u64 collisions[4] by kind, u64 regularised, u64 grazing,
-f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 64 bytes:
-  f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s).
+f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 72 bytes:
+  f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s);
+  u64 flags (bit 0: slides on the side wall).
 A sphere's state at time T >= t is its free flight from (r, v, t). Bincode 1 of
 struct { time_s, counters, spheres: Vec<SphereRecord> }.";
 
@@ -229,7 +247,7 @@ pub fn decode_block(data: &[u8]) -> Result<impl ExactSizeIterator<Item = Collisi
 /// Encodes a keyframe message.
 pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState]) -> Vec<u8> {
     let header = KeyframeHeader { time_s, counters: counters.into(), spheres: spheres.len() as u64 };
-    let mut out = Vec::with_capacity(std::mem::size_of::<KeyframeHeader>() + 64 * spheres.len());
+    let mut out = Vec::with_capacity(std::mem::size_of::<KeyframeHeader>() + SPHERE_RECORD_LEN * spheres.len());
     out.extend_from_slice(bytemuck::bytes_of(&header));
     for s in spheres {
         out.extend_from_slice(bytemuck::bytes_of(&SphereRecord::from(*s)));
@@ -240,10 +258,10 @@ pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState]) 
 /// Decodes a keyframe message.
 pub fn decode_keyframe(data: &[u8]) -> Result<(KeyframeHeader, Vec<LazyState>), DecodeError> {
     let size = std::mem::size_of::<KeyframeHeader>();
-    length_prefixed(data, "keyframe", size, std::mem::size_of::<SphereRecord>())?;
+    length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
     let header: KeyframeHeader = bytemuck::pod_read_unaligned(&data[..size]);
     let spheres = data[size..]
-        .chunks_exact(std::mem::size_of::<SphereRecord>())
+        .chunks_exact(SPHERE_RECORD_LEN)
         .map(|c| LazyState::from(bytemuck::pod_read_unaligned::<SphereRecord>(c)))
         .collect();
     Ok((header, spheres))
@@ -264,7 +282,7 @@ mod tests {
     #[test]
     fn layouts_have_the_documented_sizes() {
         assert_eq!(COLLISION_RECORD_LEN, 42);
-        assert_eq!(std::mem::size_of::<SphereRecord>(), 64);
+        assert_eq!(std::mem::size_of::<SphereRecord>(), 72);
         assert_eq!(std::mem::size_of::<CountersRecord>(), 64);
         assert_eq!(std::mem::size_of::<KeyframeHeader>(), 80);
         assert_eq!(std::mem::size_of::<StatsRecord>(), 88);
@@ -296,8 +314,8 @@ mod tests {
             spheres: Vec<SphereRecord>,
         }
         let states = vec![
-            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY },
-            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7 },
+            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY, sliding: false },
+            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7, sliding: true },
         ];
         let mut counters = Counters::default();
         counters.collisions = [1, 2, 3, 4];

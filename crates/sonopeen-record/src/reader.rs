@@ -3,7 +3,7 @@
 use crate::layout::*;
 use crate::writer::{nanos, Recorder, RecorderOptions, WriteError, COLLISIONS, KEYFRAMES, STATS};
 use memmap2::Mmap;
-use sonopeen_engine::math::free_flight;
+use sonopeen_engine::math::flight;
 use sonopeen_engine::sonotrode::Plate;
 use sonopeen_engine::{Config, Counters, EventKind, LazyState, State};
 use std::collections::BTreeMap;
@@ -610,6 +610,8 @@ pub struct Replayer<'a> {
     /// Records of the current block not yet consumed.
     pending: std::collections::VecDeque<CollisionRecord>,
     g: f64,
+    /// Radius of the circle sliding spheres run on.
+    rw: f64,
     plate: Plate,
     /// Keyframes met after the start, with the replayed states at their time (for checks).
     on_keyframe: Option<Box<dyn FnMut(&Keyframe, &[LazyState]) + 'a>>,
@@ -625,6 +627,7 @@ impl<'a> Replayer<'a> {
             started: false,
             pending: Default::default(),
             g: rec.config.gravity.g_m_s2,
+            rw: rec.config.domain.centre_radius(rec.config.shot.diameter_m),
             plate: Plate::new(&rec.config.sonotrode),
             on_keyframe: None,
             time: f64::NEG_INFINITY,
@@ -645,13 +648,19 @@ impl<'a> Replayer<'a> {
 
     /// Every sphere's state at `t`, which must not precede the last event replayed.
     pub fn states_at(&self, t: f64) -> Vec<State> {
-        self.states
-            .iter()
-            .map(|s| {
-                let (r, v) = free_flight(s.r, s.v, self.g, t - s.t);
+        (0..self.states.len())
+            .map(|i| {
+                let (r, v) = self.flight_of(i, t);
                 State { r, v }
             })
             .collect()
+    }
+
+    /// Sphere i's position and velocity at t on its current flight (free or sliding).
+    #[inline]
+    fn flight_of(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
+        let s = &self.states[i];
+        flight(s.r, s.v, self.g, t - s.t, s.sliding.then_some(self.rw))
     }
 
     /// Fills `pending` with the next block; false at the end.
@@ -712,21 +721,11 @@ impl<'a> Replayer<'a> {
             return Err(self.rec.corrupt(format!("an event at t = {t} s follows one at {} s", self.time)));
         }
         let (i, j) = (i as usize, j as usize);
-        // Free flight to the event, in the engine's arithmetic.
-        let (r_i, v_i_before) = {
-            let s = &self.states[i];
-            free_flight(s.r, s.v, self.g, t - s.t)
-        };
-        let (r_j, v_j_before) = if kind == EventKind::Pair {
-            let s = &self.states[j];
-            free_flight(s.r, s.v, self.g, t - s.t)
-        } else {
-            (r_i, [0.0; 3])
-        };
+        // Flight to the event, in the engine's arithmetic.
+        let (r_i, v_i_before) = self.flight_of(i, t);
+        let (r_j, v_j_before) = if kind == EventKind::Pair { self.flight_of(j, t) } else { (r_i, [0.0; 3]) };
         // Velocities after, exactly as the engine formed them.
-        let (v_i_after, v_j_after) = if grazing {
-            (v_i_before, v_j_before)
-        } else if kind == EventKind::Pair {
+        let (v_i_after, v_j_after) = if kind == EventKind::Pair {
             let mut vi = v_i_before;
             let mut vj = v_j_before;
             for a in 0..3 {
@@ -739,10 +738,10 @@ impl<'a> Replayer<'a> {
         };
         let last = |s: &LazyState| if grazing { s.last_collision } else { t };
         let si = &mut self.states[i];
-        *si = LazyState { r: r_i, v: v_i_after, t, last_collision: last(si) };
+        *si = LazyState { r: r_i, v: v_i_after, t, last_collision: last(si), sliding: r.flags & FLAG_SLIDING_I != 0 };
         if kind == EventKind::Pair {
             let sj = &mut self.states[j];
-            *sj = LazyState { r: r_j, v: v_j_after, t, last_collision: last(sj) };
+            *sj = LazyState { r: r_j, v: v_j_after, t, last_collision: last(sj), sliding: r.flags & FLAG_SLIDING_J != 0 };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
         self.time = t;

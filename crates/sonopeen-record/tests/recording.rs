@@ -31,7 +31,8 @@ fn record(cfg: &Config, name: &str) -> PathBuf {
 
 #[test]
 fn replay_reproduces_every_keyframe_bit_for_bit() {
-    let path = record(&config("table1-n200", 0.3), "roundtrip.mcap");
+    // c_w = 0.2: spheres slide on the wall, so sliding states go through keyframes too.
+    let path = record(&config("sec3.1-cw0.20", 0.3), "roundtrip.mcap");
     let rec = Recording::open(&path).unwrap();
     assert!(rec.is_complete());
     let mut checked = 0;
@@ -41,7 +42,9 @@ fn replay_reproduces_every_keyframe_bit_for_bit() {
         // Bit for bit: compare the raw bits of every field.
         for (a, b) in k.spheres.iter().zip(replayed) {
             let bits = |s: &sonopeen_engine::LazyState| {
-                [s.r, s.v].concat().iter().chain([s.t, s.last_collision].iter()).map(|x| x.to_bits()).collect::<Vec<_>>()
+                let mut b: Vec<u64> = [s.r, s.v].concat().iter().chain([s.t, s.last_collision].iter()).map(|x| x.to_bits()).collect();
+                b.push(s.sliding as u64);
+                b
             };
             if bits(a) != bits(b) {
                 mismatches += 1;
@@ -50,6 +53,8 @@ fn replay_reproduces_every_keyframe_bit_for_bit() {
     });
     let events = replay.map(|e| e.unwrap()).count();
     assert!(events > 2_000, "{events}");
+    let last = rec.keyframes().last().unwrap().unwrap();
+    assert!(last.spheres.iter().any(|s| s.sliding), "some spheres slide");
     assert_eq!(checked, 8, "keyframes every 0.05 s over 0.4 s, after the first");
     assert_eq!(mismatches, 0);
 }
