@@ -587,6 +587,21 @@ impl Simulation {
     /// `sliding_only`, other pairs are skipped.
     #[inline(always)]
     fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
+        if self.n_sliding == 0 {
+            // The common case, and the only one in a periodic box: polynomial pairs only.
+            if !sliding_only {
+                for &k in self.grid.members(cell) {
+                    let k = k as usize;
+                    if k != i {
+                        let t = self.pair_time(i, k);
+                        if t < best.0 {
+                            *best = (t, k as u32, self.p[k].count);
+                        }
+                    }
+                }
+            }
+            return;
+        }
         let me_sliding = self.sliding[i];
         for &k in self.grid.members(cell) {
             let k = k as usize;
