@@ -1,0 +1,573 @@
+//! The quantities of Micoulaut et al. (2006), Figs 2–10, computed with Polars expressions
+//! on the tables of [`crate::tables`], chunk by chunk, into mergeable partial aggregates
+//! (counts and sums), so that memory does not grow with the recording.
+
+use crate::tables::{self, AnalysisError, Window};
+use polars::prelude::*;
+use serde::Serialize;
+use sonopeen_record::Recording;
+
+/// Counts of `value` in bins [lo + k w, lo + (k+1) w), k < n, over the rows of `df` that
+/// pass `filter`, added into `counts`.
+fn add_histogram(df: &DataFrame, filter: Expr, value: Expr, lo: f64, width: f64, counts: &mut [f64]) -> Result<(), AnalysisError> {
+    let out = df
+        .clone()
+        .lazy()
+        .filter(filter)
+        .select([((value - lit(lo)) / lit(width)).floor().cast(DataType::Int64).alias("bin")])
+        .group_by([col("bin")])
+        .agg([len().cast(DataType::Float64).alias("n")])
+        .collect()?;
+    let bins = out.column("bin")?.i64()?;
+    let n = out.column("n")?.f64()?;
+    for (b, c) in bins.iter().zip(n.iter()) {
+        if let (Some(b), Some(c)) = (b, c) {
+            if b >= 0 && (b as usize) < counts.len() {
+                counts[b as usize] += c;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn in_window(window: Window) -> Expr {
+    col("time_s").gt_eq(lit(window.from)).and(col("time_s").lt(lit(window.to)))
+}
+
+/// Which impacts an analysis takes: a wall, and optionally where the impacting spheres came
+/// from (the position of their previous event): z above or below z0, r below R0.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Selection {
+    pub wall: &'static str,
+    /// Keep spheres whose previous event was above (Some(true)) or below (Some(false)) z0.
+    pub from_above_z0: Option<bool>,
+    pub z0_m: f64,
+    /// Keep only spheres whose previous event was at r < R0.
+    pub from_inside_r0: bool,
+    pub r0_m: f64,
+}
+
+impl Selection {
+    /// All impacts on a wall (`"cover"`, `"sonotrode"` or `"side"`).
+    pub fn wall(wall: &'static str) -> Selection {
+        Selection { wall, from_above_z0: None, z0_m: 0.0, from_inside_r0: false, r0_m: f64::INFINITY }
+    }
+
+    fn expr(&self, window: Window) -> Expr {
+        let mut e = in_window(window).and(col("wall").eq(lit(self.wall)));
+        match self.from_above_z0 {
+            Some(true) => e = e.and(col("from_z_m").gt(lit(self.z0_m))),
+            Some(false) => e = e.and(col("from_z_m").lt_eq(lit(self.z0_m))),
+            None => {}
+        }
+        if self.from_inside_r0 {
+            e = e.and(col("from_r_m").lt(lit(self.r0_m)));
+        }
+        e
+    }
+}
+
+/// N(R): impacts per unit area and time in annuli of a wall (Figs 3, 5, 7).
+#[derive(Clone, Debug, Serialize)]
+pub struct RadialFrequency {
+    pub wall: &'static str,
+    /// Annulus edges, mm.
+    pub edges_mm: Vec<f64>,
+    pub counts: Vec<f64>,
+    /// Impacts per mm² per s.
+    pub n_per_mm2_s: Vec<f64>,
+    /// Poisson error bars, √count / (area × time).
+    pub error_per_mm2_s: Vec<f64>,
+    pub duration_s: f64,
+}
+
+impl RadialFrequency {
+    /// Empty counts over [0, r_max] in annuli of width dr (the last one ends at r_max).
+    pub fn new(wall: &'static str, r_max_m: f64, dr_m: f64, duration_s: f64) -> RadialFrequency {
+        let n = (r_max_m / dr_m).ceil().max(1.0) as usize;
+        let edges_mm = (0..=n).map(|k| 1e3 * (k as f64 * dr_m).min(r_max_m)).collect();
+        RadialFrequency { wall, edges_mm, counts: vec![0.0; n], n_per_mm2_s: vec![], error_per_mm2_s: vec![], duration_s }
+    }
+
+    /// Adds the impacts of one chunk.
+    pub fn add(&mut self, df: &DataFrame, sel: &Selection, window: Window) -> Result<(), AnalysisError> {
+        let dr = 1e-3 * (self.edges_mm[1] - self.edges_mm[0]);
+        add_histogram(df, sel.expr(window), col("r_m"), 0.0, dr, &mut self.counts)
+    }
+
+    /// Turns counts into frequencies: N_k = count_k / (π (r_{k+1}² − r_k²) T).
+    pub fn finish(&mut self) {
+        let t = self.duration_s;
+        let (mut n, mut e) = (Vec::new(), Vec::new());
+        for (k, &c) in self.counts.iter().enumerate() {
+            let (a, b) = (self.edges_mm[k], self.edges_mm[k + 1]);
+            let area = std::f64::consts::PI * (b * b - a * a);
+            n.push(c / (area * t));
+            e.push(c.sqrt() / (area * t));
+        }
+        self.n_per_mm2_s = n;
+        self.error_per_mm2_s = e;
+    }
+
+    /// Bin centres, mm.
+    pub fn centres_mm(&self) -> Vec<f64> {
+        self.edges_mm.windows(2).map(|w| 0.5 * (w[0] + w[1])).collect()
+    }
+
+    /// N over the annuli whose centre lies in [a, b) mm: total count over total area and time.
+    pub fn over(&self, a_mm: f64, b_mm: f64) -> (f64, f64) {
+        let (mut c, mut area) = (0.0, 0.0);
+        for (k, &ck) in self.counts.iter().enumerate() {
+            let (lo, hi) = (self.edges_mm[k], self.edges_mm[k + 1]);
+            let mid = 0.5 * (lo + hi);
+            if mid >= a_mm && mid < b_mm {
+                c += ck;
+                area += std::f64::consts::PI * (hi * hi - lo * lo);
+            }
+        }
+        let t = self.duration_s;
+        if area == 0.0 { (f64::NAN, f64::NAN) } else { (c / (area * t), c.sqrt() / (area * t)) }
+    }
+}
+
+/// A normalised distribution (unit area) with its moments.
+#[derive(Clone, Debug, Serialize)]
+pub struct Distribution {
+    pub quantity: String,
+    pub lo: f64,
+    pub width: f64,
+    pub counts: Vec<f64>,
+    /// Probability density per unit of the quantity.
+    pub density: Vec<f64>,
+    pub samples: f64,
+    pub mean: f64,
+    /// Centre of the fullest bin.
+    pub peak: f64,
+    /// 10th, 50th and 90th percentiles, interpolated in the histogram.
+    pub p10: f64,
+    pub p50: f64,
+    pub p90: f64,
+    /// Σ x and Σ x², exact (not binned), for the mean.
+    sum: f64,
+}
+
+impl Distribution {
+    pub fn new(quantity: &str, lo: f64, hi: f64, width: f64) -> Distribution {
+        let n = ((hi - lo) / width).round().max(1.0) as usize;
+        Distribution {
+            quantity: quantity.into(),
+            lo,
+            width,
+            counts: vec![0.0; n],
+            density: vec![],
+            samples: 0.0,
+            mean: f64::NAN,
+            peak: f64::NAN,
+            p10: f64::NAN,
+            p50: f64::NAN,
+            p90: f64::NAN,
+            sum: 0.0,
+        }
+    }
+
+    /// Adds the rows of a chunk that pass `filter`, taking `value`.
+    pub fn add(&mut self, df: &DataFrame, filter: Expr, value: Expr) -> Result<(), AnalysisError> {
+        add_histogram(df, filter.clone(), value.clone(), self.lo, self.width, &mut self.counts)?;
+        let s = df.clone().lazy().filter(filter).select([value.clone().sum().alias("s"), value.count().cast(DataType::Float64).alias("n")]).collect()?;
+        self.sum += s.column("s")?.f64()?.get(0).unwrap_or(0.0);
+        self.samples += s.column("n")?.f64()?.get(0).unwrap_or(0.0);
+        Ok(())
+    }
+
+    /// Normalises, and computes the mean, peak and percentiles.
+    pub fn finish(&mut self) {
+        let total: f64 = self.counts.iter().sum();
+        self.density = self.counts.iter().map(|c| if total > 0.0 { c / (total * self.width) } else { 0.0 }).collect();
+        self.mean = if self.samples > 0.0 { self.sum / self.samples } else { f64::NAN };
+        if let Some((k, _)) = self.counts.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) {
+            self.peak = self.lo + (k as f64 + 0.5) * self.width;
+        }
+        let q = |p: f64| {
+            let target = p * total;
+            let mut acc = 0.0;
+            for (k, &c) in self.counts.iter().enumerate() {
+                if acc + c >= target && c > 0.0 {
+                    return self.lo + (k as f64 + (target - acc) / c) * self.width;
+                }
+                acc += c;
+            }
+            f64::NAN
+        };
+        (self.p10, self.p50, self.p90) = (q(0.1), q(0.5), q(0.9));
+    }
+
+    pub fn centres(&self) -> Vec<f64> {
+        (0..self.counts.len()).map(|k| self.lo + (k as f64 + 0.5) * self.width).collect()
+    }
+}
+
+/// Sums over sphere samples in bins of (r, z) or z: count, Σv, Σ|v|².
+#[derive(Clone, Debug, Serialize)]
+pub struct FieldGrid {
+    pub r_edges_m: Vec<f64>,
+    pub z_edges_m: Vec<f64>,
+    /// Row-major [z][r].
+    pub count: Vec<f64>,
+    pub sum_vr: Vec<f64>,
+    pub sum_vz: Vec<f64>,
+    pub sum_vphi: Vec<f64>,
+    pub sum_v2: Vec<f64>,
+    pub frames: f64,
+}
+
+impl FieldGrid {
+    pub fn new(r_max: f64, nr: usize, z_lo: f64, z_hi: f64, nz: usize) -> FieldGrid {
+        let r_edges_m = (0..=nr).map(|k| r_max * k as f64 / nr as f64).collect();
+        let z_edges_m = (0..=nz).map(|k| z_lo + (z_hi - z_lo) * k as f64 / nz as f64).collect();
+        let n = nr * nz;
+        FieldGrid { r_edges_m, z_edges_m, count: vec![0.0; n], sum_vr: vec![0.0; n], sum_vz: vec![0.0; n], sum_vphi: vec![0.0; n], sum_v2: vec![0.0; n], frames: 0.0 }
+    }
+
+    fn nr(&self) -> usize {
+        self.r_edges_m.len() - 1
+    }
+
+    fn nz(&self) -> usize {
+        self.z_edges_m.len() - 1
+    }
+
+    /// Adds one chunk of the samples table.
+    pub fn add(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {
+        let (nr, nz) = (self.nr(), self.nz());
+        let dr = self.r_edges_m[1] - self.r_edges_m[0];
+        let (z0, dz) = (self.z_edges_m[0], self.z_edges_m[1] - self.z_edges_m[0]);
+        let out = df
+            .clone()
+            .lazy()
+            .with_columns([
+                (col("r_m") / lit(dr)).floor().cast(DataType::Int64).alias("ir"),
+                ((col("z_m") - lit(z0)) / lit(dz)).floor().cast(DataType::Int64).alias("iz"),
+                (col("vx_m_s") * col("vx_m_s") + col("vy_m_s") * col("vy_m_s") + col("vz_m_s") * col("vz_m_s")).alias("v2"),
+            ])
+            .group_by([col("ir"), col("iz")])
+            .agg([
+                len().cast(DataType::Float64).alias("n"),
+                col("v_r_m_s").sum().alias("vr"),
+                col("vz_m_s").sum().alias("vz"),
+                col("v_phi_m_s").sum().alias("vphi"),
+                col("v2").sum().alias("v2"),
+            ])
+            .collect()?;
+        let ir = out.column("ir")?.i64()?;
+        let iz = out.column("iz")?.i64()?;
+        let get = |name: &str| -> Result<Vec<f64>, AnalysisError> { Ok(out.column(name)?.f64()?.into_no_null_iter().collect()) };
+        let (n, vr, vz, vphi, v2) = (get("n")?, get("vr")?, get("vz")?, get("vphi")?, get("v2")?);
+        for (k, (a, b)) in ir.iter().zip(iz.iter()).enumerate() {
+            let (Some(a), Some(b)) = (a, b) else { continue };
+            // Clamp edge round-off (a centre exactly at the outermost radius or height).
+            let a = (a.max(0) as usize).min(nr - 1);
+            let b = b.max(0) as usize;
+            if b >= nz {
+                continue;
+            }
+            let cell = b * nr + a;
+            self.count[cell] += n[k];
+            self.sum_vr[cell] += vr[k];
+            self.sum_vz[cell] += vz[k];
+            self.sum_vphi[cell] += vphi[k];
+            self.sum_v2[cell] += v2[k];
+        }
+        self.frames += frames as f64;
+        Ok(())
+    }
+
+    /// Volume of cell (iz, ir): π (r₂² − r₁²) dz.
+    pub fn volume(&self, ir: usize, iz: usize) -> f64 {
+        let (a, b) = (self.r_edges_m[ir], self.r_edges_m[ir + 1]);
+        std::f64::consts::PI * (b * b - a * a) * (self.z_edges_m[iz + 1] - self.z_edges_m[iz])
+    }
+
+    /// Number density of sphere centres, m⁻³, per cell.
+    pub fn density(&self) -> Vec<f64> {
+        let nr = self.nr();
+        (0..self.count.len()).map(|c| self.count[c] / (self.frames * self.volume(c % nr, c / nr))).collect()
+    }
+
+    /// Mean of a summed quantity per cell (NaN where empty).
+    pub fn mean(&self, sums: &[f64]) -> Vec<f64> {
+        sums.iter().zip(&self.count).map(|(s, &n)| if n > 0.0 { s / n } else { f64::NAN }).collect()
+    }
+
+    /// Granular temperature per cell, T = (⟨|v|²⟩ − |⟨v⟩|²) / 3, m²/s² (k T / m).
+    pub fn temperature(&self) -> Vec<f64> {
+        let (vr, vz, vp) = (self.mean(&self.sum_vr), self.mean(&self.sum_vz), self.mean(&self.sum_vphi));
+        let v2 = self.mean(&self.sum_v2);
+        (0..self.count.len()).map(|c| (v2[c] - vr[c] * vr[c] - vz[c] * vz[c] - vp[c] * vp[c]) / 3.0).collect()
+    }
+}
+
+/// Impact positions on a wall over a window (Fig 2), and their hit counts on a square grid.
+#[derive(Clone, Debug, Serialize)]
+pub struct ImpactMap {
+    pub wall: &'static str,
+    pub x_m: Vec<f64>,
+    pub y_m: Vec<f64>,
+    pub cell_m: f64,
+    pub half_width_m: f64,
+    /// Row-major [iy][ix] counts of the grid over [−half, half]².
+    pub grid: Vec<f64>,
+}
+
+impl ImpactMap {
+    pub fn new(wall: &'static str, half_width_m: f64, cell_m: f64) -> ImpactMap {
+        let n = (2.0 * half_width_m / cell_m).ceil() as usize;
+        ImpactMap { wall, x_m: vec![], y_m: vec![], cell_m, half_width_m, grid: vec![0.0; n * n] }
+    }
+
+    pub fn side(&self) -> usize {
+        (2.0 * self.half_width_m / self.cell_m).ceil() as usize
+    }
+
+    pub fn add(&mut self, df: &DataFrame, window: Window) -> Result<(), AnalysisError> {
+        let sel = df.clone().lazy().filter(Selection::wall(self.wall).expr(window)).select([col("x_m"), col("y_m")]).collect()?;
+        let n = self.side();
+        for (x, y) in sel.column("x_m")?.f64()?.into_no_null_iter().zip(sel.column("y_m")?.f64()?.into_no_null_iter()) {
+            self.x_m.push(x);
+            self.y_m.push(y);
+            let ix = ((x + self.half_width_m) / self.cell_m).floor();
+            let iy = ((y + self.half_width_m) / self.cell_m).floor();
+            if ix >= 0.0 && iy >= 0.0 && (ix as usize) < n && (iy as usize) < n {
+                self.grid[iy as usize * n + ix as usize] += 1.0;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Parameters of a full analysis.
+#[derive(Clone, Debug, Serialize)]
+pub struct Options {
+    pub window: Window,
+    /// Annulus width of N(R), m.
+    pub dr_m: f64,
+    /// Angle bin, degrees.
+    pub angle_bin_deg: f64,
+    /// Vertical impact velocity bin, m/s.
+    pub vz_bin_m_s: f64,
+    /// Time between samples of the sphere states, s.
+    pub sample_dt_s: f64,
+    /// Bin of the z profiles and (r, z) maps, m.
+    pub field_bin_m: f64,
+    /// The regions of Fig 10: z0 and R0, m.
+    pub z0_m: f64,
+    pub r0_m: f64,
+    /// Window of the impact map (Fig 2: 1 s), s from the window's start.
+    pub map_window_s: f64,
+    /// Snapshot time, s (default: the window's end).
+    pub snapshot_s: Option<f64>,
+}
+
+impl Options {
+    /// The paper's choices: 1 mm annuli, 1° angle bins, 0.25 m/s speed bins, 1.5 mm field
+    /// bins, z0 = 20 mm and R0 = 30 mm (§3.3), a 1 s impact map (Fig 2).
+    pub fn paper(window: Window) -> Options {
+        Options {
+            window,
+            dr_m: 1e-3,
+            angle_bin_deg: 1.0,
+            vz_bin_m_s: 0.25,
+            sample_dt_s: 1e-3,
+            field_bin_m: 1.5e-3,
+            z0_m: 0.020,
+            r0_m: 0.030,
+            map_window_s: 1.0,
+            snapshot_s: None,
+        }
+    }
+}
+
+/// Everything computed for one recording.
+#[derive(Clone, Debug, Serialize)]
+pub struct Analysis {
+    pub options: Options,
+    pub impacts: u64,
+    pub nr_cover: RadialFrequency,
+    pub nr_sonotrode: RadialFrequency,
+    pub angle_cover: Distribution,
+    /// Fig 10: cover impacts of spheres coming from z > z0 (region I), and from z ≤ z0, r < R0 (II).
+    pub angle_cover_region_1: Distribution,
+    pub angle_cover_region_2: Distribution,
+    pub vz_cover: Distribution,
+    pub impact_map: ImpactMap,
+    pub z_profile: FieldGrid,
+    pub rz_field: FieldGrid,
+    pub snapshot_time_s: f64,
+    pub snapshot_r_m: Vec<f64>,
+    pub snapshot_z_m: Vec<f64>,
+    pub sigma_m: f64,
+    pub radius_m: f64,
+    pub height_m: f64,
+}
+
+/// Runs every analysis over one recording, in two streaming passes (impacts, then samples).
+pub fn analyse(rec: &Recording, options: &Options, mut progress: impl FnMut(&str, f64)) -> Result<Analysis, AnalysisError> {
+    let cfg = rec.config();
+    let sonopeen_engine::config::Domain::Chamber { radius_m, height_m } = cfg.domain else {
+        return Err(AnalysisError::Invalid("the analyses are for chamber recordings, not the periodic box".into()));
+    };
+    let w = options.window;
+    if !(w.duration() > 0.0) {
+        return Err(AnalysisError::Invalid(format!("the analysis window [{}, {}) s is empty", w.from, w.to)));
+    }
+    let sigma = cfg.shot.diameter_m;
+    let rw = radius_m - 0.5 * sigma;
+    let mut nr_cover = RadialFrequency::new("cover", rw, options.dr_m, w.duration());
+    let mut nr_sonotrode = RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration());
+    let angle = |q: &str| Distribution::new(q, 0.0, 90.0, options.angle_bin_deg);
+    let (mut a_all, mut a_1, mut a_2) = (angle("impact angle on the cover, deg"), angle("region I"), angle("region II"));
+    let mut vz = Distribution::new("vertical impact velocity on the cover, m/s", 0.0, 20.0, options.vz_bin_m_s);
+    let mut map = ImpactMap::new("cover", radius_m, 1e-3);
+    let map_window = Window { from: w.from, to: (w.from + options.map_window_s).min(w.to) };
+    let cover = Selection::wall("cover");
+    let region_1 = Selection { from_above_z0: Some(true), z0_m: options.z0_m, ..cover };
+    let region_2 = Selection { from_above_z0: Some(false), z0_m: options.z0_m, from_inside_r0: true, r0_m: options.r0_m, ..cover };
+    let impacts = tables::impacts_chunked(
+        rec,
+        w,
+        |df| {
+            nr_cover.add(&df, &cover, w)?;
+            nr_sonotrode.add(&df, &Selection::wall("sonotrode"), w)?;
+            a_all.add(&df, cover.expr(w), col("angle_deg"))?;
+            a_1.add(&df, region_1.expr(w), col("angle_deg"))?;
+            a_2.add(&df, region_2.expr(w), col("angle_deg"))?;
+            vz.add(&df, cover.expr(w), col("v_z_m_s"))?;
+            map.add(&df, map_window)?;
+            Ok(())
+        },
+        |t| progress("impacts", t),
+    )?;
+    for d in [&mut a_all, &mut a_1, &mut a_2, &mut vz] {
+        d.finish();
+    }
+    nr_cover.finish();
+    nr_sonotrode.finish();
+
+    let z_lo = 0.5 * sigma - cfg.sonotrode.amplitude_m;
+    let z_hi = height_m - 0.5 * sigma;
+    let nz = ((z_hi - z_lo) / options.field_bin_m).ceil().max(1.0) as usize;
+    let nr = (rw / options.field_bin_m).ceil().max(1.0) as usize;
+    let mut z_profile = FieldGrid::new(rw, 1, z_lo, z_hi, nz);
+    let mut rz_field = FieldGrid::new(rw, nr, z_lo, z_hi, nz);
+    let times = tables::sample_times(w, options.sample_dt_s);
+    let n = cfg.shot.count as usize;
+    tables::samples_chunked(
+        rec,
+        &times,
+        |df| {
+            let frames = df.height() / n.max(1);
+            z_profile.add(&df, frames)?;
+            rz_field.add(&df, frames)?;
+            Ok(())
+        },
+        |t| progress("samples", t),
+    )?;
+    let snapshot_time_s = options.snapshot_s.unwrap_or(w.to).min(w.to);
+    let snap = rec.states_at(&[snapshot_time_s])?;
+    let snapshot_r_m = snap[0].iter().map(|s| (s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt()).collect();
+    let snapshot_z_m = snap[0].iter().map(|s| s.r[2]).collect();
+    Ok(Analysis {
+        options: options.clone(),
+        impacts,
+        nr_cover,
+        nr_sonotrode,
+        angle_cover: a_all,
+        angle_cover_region_1: a_1,
+        angle_cover_region_2: a_2,
+        vz_cover: vz,
+        impact_map: map,
+        z_profile,
+        rz_field,
+        snapshot_time_s,
+        snapshot_r_m,
+        snapshot_z_m,
+        sigma_m: sigma,
+        radius_m,
+        height_m,
+    })
+}
+
+/// The headline numbers, as the paper states them.
+#[derive(Clone, Debug, Serialize)]
+pub struct Headline {
+    pub window_s: [f64; 2],
+    pub impacts: u64,
+    /// N on the cover at the centre (r < 5 mm) and at the border (the outer 2 mm), mm⁻² s⁻¹.
+    pub n_cover_centre: f64,
+    pub n_cover_centre_err: f64,
+    pub n_cover_border: f64,
+    pub n_cover_border_err: f64,
+    pub n_cover_border_over_centre: f64,
+    pub n_sonotrode_centre: f64,
+    pub n_sonotrode_border: f64,
+    pub n_cover_over_sonotrode_centre: f64,
+    pub angle_peak_deg: f64,
+    pub angle_mean_deg: f64,
+    pub vz_mean_m_s: f64,
+    pub vz_p10_m_s: f64,
+    pub vz_p50_m_s: f64,
+    pub vz_p90_m_s: f64,
+    /// Mean number density and packing fraction above and below z0.
+    pub density_above_z0_per_mm3: f64,
+    pub density_below_z0_per_mm3: f64,
+    pub packing_above_z0: f64,
+    pub packing_below_z0: f64,
+}
+
+impl Analysis {
+    pub fn headline(&self) -> Headline {
+        let rw_mm = 1e3 * (self.radius_m - 0.5 * self.sigma_m);
+        let (c, ce) = self.nr_cover.over(0.0, 5.0);
+        let (b, be) = self.nr_cover.over(rw_mm - 2.0, f64::INFINITY);
+        let (sc, _) = self.nr_sonotrode.over(0.0, 5.0);
+        let (sb, _) = self.nr_sonotrode.over(rw_mm - 2.0, f64::INFINITY);
+        // Densities over the chamber's cross-section πR², above and below z0.
+        let g = &self.z_profile;
+        let (mut above, mut below, mut v_above, mut v_below) = (0.0, 0.0, 0.0, 0.0);
+        for iz in 0..g.z_edges_m.len() - 1 {
+            let zm = 0.5 * (g.z_edges_m[iz] + g.z_edges_m[iz + 1]);
+            let vol = std::f64::consts::PI * self.radius_m * self.radius_m * (g.z_edges_m[iz + 1] - g.z_edges_m[iz]);
+            if zm > self.options.z0_m {
+                above += g.count[iz];
+                v_above += vol;
+            } else {
+                below += g.count[iz];
+                v_below += vol;
+            }
+        }
+        let frames = g.frames.max(1.0);
+        let (na, nb) = (above / (frames * v_above) * 1e-9, below / (frames * v_below) * 1e-9);
+        let sphere_mm3 = std::f64::consts::PI * (1e3 * self.sigma_m).powi(3) / 6.0;
+        Headline {
+            window_s: [self.options.window.from, self.options.window.to],
+            impacts: self.impacts,
+            n_cover_centre: c,
+            n_cover_centre_err: ce,
+            n_cover_border: b,
+            n_cover_border_err: be,
+            n_cover_border_over_centre: b / c,
+            n_sonotrode_centre: sc,
+            n_sonotrode_border: sb,
+            n_cover_over_sonotrode_centre: c / sc,
+            angle_peak_deg: self.angle_cover.peak,
+            angle_mean_deg: self.angle_cover.mean,
+            vz_mean_m_s: self.vz_cover.mean,
+            vz_p10_m_s: self.vz_cover.p10,
+            vz_p50_m_s: self.vz_cover.p50,
+            vz_p90_m_s: self.vz_cover.p90,
+            density_above_z0_per_mm3: na,
+            density_below_z0_per_mm3: nb,
+            packing_above_z0: na * sphere_mm3,
+            packing_below_z0: nb * sphere_mm3,
+        }
+    }
+}

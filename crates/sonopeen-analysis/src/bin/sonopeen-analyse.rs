@@ -1,0 +1,196 @@
+//! `sonopeen-analyse`: turn recordings into the paper's tables and figures.
+//!
+//! It reads recordings only; it never runs the engine.
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sonopeen_analysis::{analyse, report, tables, Options, Window};
+use sonopeen_record::Recording;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sonopeen-analyse", version, about = "Replay sonopeen recordings into Polars and compute the quantities of Micoulaut et al. (2006)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(clap::Args, Clone)]
+struct WindowArgs {
+    /// Start of the analysed window, s (default: the end of the warm-up).
+    #[arg(long, value_name = "SECONDS")]
+    from: Option<f64>,
+    /// End of the window, s (default: the end of the run).
+    #[arg(long, value_name = "SECONDS")]
+    to: Option<f64>,
+}
+
+impl WindowArgs {
+    fn window(&self, rec: &Recording) -> anyhow::Result<Window> {
+        let d = Window::after_warmup(rec);
+        let w = Window { from: self.from.unwrap_or(d.from), to: self.to.unwrap_or(d.to) };
+        if !(w.to > w.from) {
+            anyhow::bail!("invalid window: --from {} must come before --to {}", w.from, w.to);
+        }
+        Ok(w)
+    }
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Every analysis of one or several recordings: tables (CSV, Parquet), figures (PNG,
+    /// SVG) and summary.json per recording in OUT/<name>/, and overlays in OUT/.
+    Report {
+        /// Recordings.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long, default_value = "analysis")]
+        out: PathBuf,
+        /// Label overlays by this configuration key, e.g. restitution.side_wall.c or shot.count.
+        #[arg(long, value_name = "KEY")]
+        label_key: Option<String>,
+        #[command(flatten)]
+        window: WindowArgs,
+        /// Annulus width of N(R), mm.
+        #[arg(long, default_value_t = 1.0)]
+        dr_mm: f64,
+        /// Time between state samples for profiles and maps, s.
+        #[arg(long, default_value_t = 1e-3)]
+        sample_dt: f64,
+        /// Bin of the profiles and (r, z) maps, mm.
+        #[arg(long, default_value_t = 1.5)]
+        field_bin_mm: f64,
+        /// The z0 of Figs 9–10, mm.
+        #[arg(long, default_value_t = 20.0)]
+        z0_mm: f64,
+        /// The R0 of Figs 3 and 10, mm.
+        #[arg(long, default_value_t = 30.0)]
+        r0_mm: f64,
+        /// Length of the impact map's window (Fig 2), s.
+        #[arg(long, default_value_t = 1.0)]
+        map_window: f64,
+        /// Time of the snapshot, s (default: the window's end).
+        #[arg(long)]
+        snapshot: Option<f64>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Export the impacts, collisions and samples tables of a recording.
+    Tables {
+        file: PathBuf,
+        #[arg(long, default_value = "tables")]
+        out: PathBuf,
+        #[command(flatten)]
+        window: WindowArgs,
+        /// Time between state samples, s.
+        #[arg(long, default_value_t = 1e-2)]
+        sample_dt: f64,
+        /// csv, parquet or both.
+        #[arg(long, default_value = "parquet", value_parser = ["csv", "parquet", "both"])]
+        format: String,
+    },
+}
+
+/// The value of a dotted key in a recording's configuration, as text.
+fn config_value(rec: &Recording, key: &str) -> Option<String> {
+    let mut node = toml::Value::Table(toml::from_str(rec.config_toml()).ok()?);
+    for part in key.split('.') {
+        node = node.get(part)?.clone();
+    }
+    Some(match node {
+        toml::Value::String(s) => s,
+        other => other.to_string(),
+    })
+}
+
+fn name_of(path: &Path) -> String {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into())
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Report { files, out, label_key, window, dr_mm, sample_dt, field_bin_mm, z0_mm, r0_mm, map_window, snapshot, quiet } => {
+            let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
+            bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}").expect("static template"));
+            let mut analyses = Vec::new();
+            for (k, file) in files.iter().enumerate() {
+                let rec = Recording::open(file)?;
+                if let Some(w) = rec.warning() {
+                    bar.suspend(|| eprintln!("warning: {w}"));
+                }
+                let w = window.window(&rec)?;
+                let mut options = Options::paper(w);
+                options.dr_m = 1e-3 * dr_mm;
+                options.sample_dt_s = sample_dt;
+                options.field_bin_m = 1e-3 * field_bin_mm;
+                options.z0_m = 1e-3 * z0_mm;
+                options.r0_m = 1e-3 * r0_mm;
+                options.map_window_s = map_window;
+                options.snapshot_s = snapshot;
+                let name = name_of(file);
+                let label = match &label_key {
+                    Some(key) => format!("{} = {}", key.rsplit('.').next().unwrap_or(key), config_value(&rec, key).with_context(|| format!("{} has no configuration key `{key}`", file.display()))?),
+                    None => name.clone(),
+                };
+                let n = files.len() as f64;
+                let a = analyse(&rec, &options, |stage, t| {
+                    let frac = ((t - w.from) / w.duration()).clamp(0.0, 1.0);
+                    let pass = if stage == "impacts" { 0.0 } else { 0.5 };
+                    bar.set_position((1000.0 * (k as f64 + pass + 0.5 * frac) / n) as u64);
+                    bar.set_message(format!("{name}: {stage}, t = {t:.3} s"));
+                })
+                .with_context(|| format!("analysing {}", file.display()))?;
+                let written = report::write_one(&a, &label, &out.join(&name))?;
+                bar.suspend(|| eprintln!("{}: {} impacts; {} files in {}", file.display(), a.impacts, written.len(), out.join(&name).display()));
+                analyses.push((label, a));
+            }
+            bar.finish_and_clear();
+            let runs: Vec<(String, &sonopeen_analysis::Analysis)> = analyses.iter().map(|(l, a)| (l.clone(), a)).collect();
+            let varying = label_key.as_deref().unwrap_or("recording");
+            let written = report::write_overlay(&runs, &out, varying)?;
+            eprintln!("overlays and summary: {} files in {}", written.len(), out.display());
+            for (label, a) in &analyses {
+                let h = a.headline();
+                println!(
+                    "{label}: N_cover centre {:.3} ± {:.3}, border {:.3} ± {:.3} mm⁻² s⁻¹ (ratio {:.2}); angle peak {:.1}°; mean v_z {:.2} m/s",
+                    h.n_cover_centre, h.n_cover_centre_err, h.n_cover_border, h.n_cover_border_err, h.n_cover_border_over_centre, h.angle_peak_deg, h.vz_mean_m_s
+                );
+            }
+            Ok(())
+        }
+        Command::Tables { file, out, window, sample_dt, format } => {
+            let rec = Recording::open(&file)?;
+            let w = window.window(&rec)?;
+            std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+            let mut frames = vec![
+                ("impacts", tables::impacts(&rec, w)?),
+                ("collisions", tables::collisions(&rec, w)?),
+                ("samples", tables::samples(&rec, &tables::sample_times(w, sample_dt))?),
+            ];
+            for (name, df) in frames.iter_mut() {
+                if format != "csv" {
+                    tables::write_parquet(df, &out.join(format!("{name}.parquet")))?;
+                }
+                if format != "parquet" {
+                    tables::write_csv(df, &out.join(format!("{name}.csv")))?;
+                }
+                println!("{name}: {} rows × {} columns", df.height(), df.width());
+            }
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

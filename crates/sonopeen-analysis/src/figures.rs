@@ -1,0 +1,310 @@
+//! Figures, drawn with plotters, each written as PNG and SVG, with labelled axes and units.
+//! The font (DejaVu Sans) is bundled, so nothing depends on the system's fonts.
+
+use crate::analyses::{Distribution, FieldGrid, RadialFrequency};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::colors::colormaps::ViridisRGB;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        for style in [FontStyle::Normal, FontStyle::Bold, FontStyle::Italic, FontStyle::Oblique] {
+            let _ = plotters::style::register_font("sans-serif", style, FONT);
+        }
+    });
+}
+
+/// Size of every figure, pixels.
+const SIZE: (u32, u32) = (960, 640);
+
+type Result<T> = std::result::Result<T, String>;
+
+fn err<E: std::fmt::Debug>(e: E) -> String {
+    format!("{e:?}")
+}
+
+/// Draws with `draw` into `<stem>.png` and `<stem>.svg`; returns both paths.
+fn both(stem: &Path, draw: impl Fn(&DrawingArea<BitMapBackend, Shift>) -> Result<()>, draw_svg: impl Fn(&DrawingArea<SVGBackend, Shift>) -> Result<()>) -> Result<Vec<PathBuf>> {
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    {
+        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw(&root)?;
+        root.present().map_err(err)?;
+    }
+    {
+        let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        draw_svg(&root)?;
+        root.present().map_err(err)?;
+    }
+    Ok(vec![png, svg])
+}
+
+/// Series colours.
+fn palette(k: usize) -> RGBColor {
+    const C: [RGBColor; 8] = [
+        RGBColor(0, 114, 178),
+        RGBColor(213, 94, 0),
+        RGBColor(0, 158, 115),
+        RGBColor(204, 121, 167),
+        RGBColor(230, 159, 0),
+        RGBColor(86, 180, 233),
+        RGBColor(0, 0, 0),
+        RGBColor(240, 228, 66),
+    ];
+    C[k % C.len()]
+}
+
+fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi <= lo {
+        hi = lo + 1.0;
+    }
+    (lo, hi)
+}
+
+/// Lines through points, optionally with vertical error bars, one series per label.
+pub struct Series {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub err: Option<Vec<f64>>,
+    pub dashed: bool,
+}
+
+fn lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x_desc: &str, y_desc: &str, series: &[Series], y_from_zero: bool) -> Result<()> {
+    let (x0, x1) = range(series.iter().flat_map(|s| s.x.iter().copied()));
+    let (mut y0, y1) = range(series.iter().flat_map(|s| s.y.iter().zip(s.err.iter().flatten().chain(std::iter::repeat(&0.0))).map(|(y, e)| y + e)));
+    if y_from_zero {
+        y0 = y0.min(0.0);
+    }
+    let pad = 0.05 * (y1 - y0);
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", 26))
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(x0..x1, (y0 - if y_from_zero { 0.0 } else { pad })..(y1 + pad))
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
+    for (k, s) in series.iter().enumerate() {
+        let colour = palette(k);
+        let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).filter(|p| p.1.is_finite()).collect();
+        let style = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
+        let drawn = if s.dashed {
+            chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style)).map_err(err)?
+        } else {
+            chart.draw_series(LineSeries::new(pts.clone(), style)).map_err(err)?
+        };
+        drawn.label(&s.label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 }));
+        if let Some(e) = &s.err {
+            chart
+                .draw_series(s.x.iter().zip(&s.y).zip(e).filter(|((_, y), _)| y.is_finite()).map(|((&x, &y), &e)| ErrorBar::new_vertical(x, y - e, y, y + e, colour.filled(), 6)))
+                .map_err(err)?;
+        }
+    }
+    chart
+        .configure_series_labels()
+        .label_font(("sans-serif", 18))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// A line chart of several series.
+pub fn line_chart(stem: &Path, title: &str, x_desc: &str, y_desc: &str, series: &[Series], y_from_zero: bool) -> Result<Vec<PathBuf>> {
+    both(stem, |r| lines(r, title, x_desc, y_desc, series, y_from_zero), |r| lines(r, title, x_desc, y_desc, series, y_from_zero))
+}
+
+/// N(R) of several recordings (Figs 3, 5, 7): impacts mm⁻² s⁻¹ against R, with Poisson error
+/// bars; `dashed` series for the sonotrode.
+pub fn radial_frequency(stem: &Path, title: &str, curves: &[(String, &RadialFrequency, bool)]) -> Result<Vec<PathBuf>> {
+    let series: Vec<Series> = curves
+        .iter()
+        .map(|(label, nr, dashed)| Series { label: label.clone(), x: nr.centres_mm(), y: nr.n_per_mm2_s.clone(), err: Some(nr.error_per_mm2_s.clone()), dashed: *dashed })
+        .collect();
+    line_chart(stem, title, "R (mm)", "N (impacts mm⁻² s⁻¹)", &series, true)
+}
+
+/// Normalised distributions of several recordings (Figs 4, 6, 10).
+pub fn distributions(stem: &Path, title: &str, x_desc: &str, curves: &[(String, &Distribution)]) -> Result<Vec<PathBuf>> {
+    let series: Vec<Series> = curves
+        .iter()
+        .map(|(label, d)| Series { label: label.clone(), x: d.centres(), y: d.density.clone(), err: None, dashed: false })
+        .collect();
+    line_chart(stem, title, x_desc, "probability density", &series, true)
+}
+
+fn colour_of(v: f64, lo: f64, hi: f64) -> RGBColor {
+    if !v.is_finite() {
+        return RGBColor(235, 235, 235);
+    }
+    ViridisRGB::get_color_normalized(v.clamp(lo, hi), lo, hi)
+}
+
+fn heat<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, grid: &FieldGrid, values: &[f64], unit: &str, arrows: Option<(&[f64], &[f64])>) -> Result<()> {
+    let (main, bar) = root.split_horizontally(SIZE.0 - 130);
+    let nr = grid.r_edges_m.len() - 1;
+    let (lo, hi) = range(values.iter().copied());
+    let r1 = 1e3 * grid.r_edges_m[nr];
+    let (z0, z1) = (1e3 * grid.z_edges_m[0], 1e3 * grid.z_edges_m[grid.z_edges_m.len() - 1]);
+    let mut chart = ChartBuilder::on(&main)
+        .caption(title, ("sans-serif", 24))
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..r1, z0..z1)
+        .map_err(err)?;
+    chart.configure_mesh().disable_mesh().x_desc("r (mm)").y_desc("z (mm)").label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
+    chart
+        .draw_series(values.iter().enumerate().map(|(c, &v)| {
+            let (ir, iz) = (c % nr, c / nr);
+            let a = (1e3 * grid.r_edges_m[ir], 1e3 * grid.z_edges_m[iz]);
+            let b = (1e3 * grid.r_edges_m[ir + 1], 1e3 * grid.z_edges_m[iz + 1]);
+            Rectangle::new([a, b], colour_of(v, lo, hi).filled())
+        }))
+        .map_err(err)?;
+    if let Some((vr, vz)) = arrows {
+        // Arrows of the mean velocity, scaled so that the largest spans two cells.
+        let vmax = vr.iter().zip(vz).map(|(a, b)| (a * a + b * b).sqrt()).filter(|v| v.is_finite()).fold(0.0, f64::max);
+        let cell = 1e3 * (grid.r_edges_m[1] - grid.r_edges_m[0]);
+        let scale = if vmax > 0.0 { 2.0 * cell / vmax } else { 0.0 };
+        let mut segs = Vec::new();
+        for c in 0..vr.len() {
+            if !(vr[c].is_finite() && vz[c].is_finite()) || grid.count[c] < 20.0 {
+                continue;
+            }
+            let (ir, iz) = (c % nr, c / nr);
+            if ir % 2 == 1 || iz % 2 == 1 {
+                continue;
+            }
+            let x = 1e3 * 0.5 * (grid.r_edges_m[ir] + grid.r_edges_m[ir + 1]);
+            let y = 1e3 * 0.5 * (grid.z_edges_m[iz] + grid.z_edges_m[iz + 1]);
+            let (dx, dy) = (vr[c] * scale, vz[c] * scale);
+            let (hx, hy) = (x + dx, y + dy);
+            // Arrow head: two short strokes back from the tip.
+            let (ux, uy) = (-dx * 0.3, -dy * 0.3);
+            segs.push(vec![(x, y), (hx, hy)]);
+            segs.push(vec![(hx, hy), (hx + ux - uy * 0.5, hy + uy + ux * 0.5)]);
+            segs.push(vec![(hx, hy), (hx + ux + uy * 0.5, hy + uy - ux * 0.5)]);
+        }
+        chart.draw_series(segs.into_iter().map(|s| PathElement::new(s, WHITE.stroke_width(2)))).map_err(err)?;
+    }
+    // Colour bar.
+    let mut cb = ChartBuilder::on(&bar).margin_top(60).margin_bottom(68).margin_right(10).y_label_area_size(70).build_cartesian_2d(0.0..1.0, lo..hi).map_err(err)?;
+    cb.configure_mesh().disable_mesh().disable_x_axis().y_desc(unit).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).draw().map_err(err)?;
+    let steps = 100;
+    cb.draw_series((0..steps).map(|k| {
+        let a = lo + (hi - lo) * k as f64 / steps as f64;
+        let b = lo + (hi - lo) * (k + 1) as f64 / steps as f64;
+        Rectangle::new([(0.0, a), (1.0, b)], colour_of(0.5 * (a + b), lo, hi).filled())
+    }))
+    .map_err(err)?;
+    Ok(())
+}
+
+/// A map in the (r, z) plane, optionally with arrows of a vector field (Fig 8).
+pub fn rz_map(stem: &Path, title: &str, grid: &FieldGrid, values: &[f64], unit: &str, arrows: Option<(&[f64], &[f64])>) -> Result<Vec<PathBuf>> {
+    both(stem, |r| heat(r, title, grid, values, unit, arrows), |r| heat(r, title, grid, values, unit, arrows))
+}
+
+fn scatter_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x: &[f64], y: &[f64], ranges: ((f64, f64), (f64, f64)), desc: (&str, &str), radius_mm: Option<f64>, square: bool) -> Result<()> {
+    let area = if square {
+        let side = SIZE.1;
+        root.margin(0, 0, (SIZE.0 - side) / 2, (SIZE.0 - side) / 2)
+    } else {
+        root.clone()
+    };
+    let mut chart = ChartBuilder::on(&area)
+        .caption(title, ("sans-serif", 24))
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(70)
+        .build_cartesian_2d(ranges.0 .0..ranges.0 .1, ranges.1 .0..ranges.1 .1)
+        .map_err(err)?;
+    chart.configure_mesh().x_desc(desc.0).y_desc(desc.1).label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
+    let colour = palette(0);
+    chart.draw_series(x.iter().zip(y).map(|(&a, &b)| Circle::new((1e3 * a, 1e3 * b), 2, colour.mix(0.6).filled()))).map_err(err)?;
+    if let Some(r) = radius_mm {
+        let ring: Vec<(f64, f64)> = (0..=360).map(|k| {
+            let p = (k as f64).to_radians();
+            (r * p.cos(), r * p.sin())
+        }).collect();
+        chart.draw_series(std::iter::once(PathElement::new(ring, BLACK.stroke_width(2)))).map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Impact positions on a wall (Fig 2), inside the chamber's outline.
+pub fn impact_map(stem: &Path, title: &str, x: &[f64], y: &[f64], radius_m: f64) -> Result<Vec<PathBuf>> {
+    let r = 1e3 * radius_m;
+    let rg = ((-r * 1.05, r * 1.05), (-r * 1.05, r * 1.05));
+    both(
+        stem,
+        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), Some(r), true),
+        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), Some(r), true),
+    )
+}
+
+/// Sphere centres in the (r, z) plane at one instant (Fig 9).
+pub fn snapshot(stem: &Path, title: &str, r: &[f64], z: &[f64], radius_m: f64, height_m: f64) -> Result<Vec<PathBuf>> {
+    let rg = ((0.0, 1e3 * radius_m), (0.0, 1e3 * height_m));
+    both(
+        stem,
+        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), None, false),
+        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), None, false),
+    )
+}
+
+/// A square grid of counts (the hit-count map), as a heat map.
+pub fn grid_map(stem: &Path, title: &str, counts: &[f64], side: usize, half_width_m: f64) -> Result<Vec<PathBuf>> {
+    let h = 1e3 * half_width_m;
+    let grid = FieldGrid {
+        r_edges_m: (0..=side).map(|k| (-h + 2.0 * h * k as f64 / side as f64) * 1e-3).collect(),
+        z_edges_m: (0..=side).map(|k| (-h + 2.0 * h * k as f64 / side as f64) * 1e-3).collect(),
+        count: counts.to_vec(),
+        sum_vr: vec![],
+        sum_vz: vec![],
+        sum_vphi: vec![],
+        sum_v2: vec![],
+        frames: 1.0,
+    };
+    both(stem, |r| square_heat(r, title, &grid, counts), |r| square_heat(r, title, &grid, counts))
+}
+
+fn square_heat<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, grid: &FieldGrid, values: &[f64]) -> Result<()> {
+    let n = grid.r_edges_m.len() - 1;
+    let (lo, hi) = range(values.iter().copied());
+    let (a, b) = (1e3 * grid.r_edges_m[0], 1e3 * grid.r_edges_m[n]);
+    let side = SIZE.1;
+    let area = root.margin(0, 0, (SIZE.0 - side) / 2, (SIZE.0 - side) / 2);
+    let mut chart = ChartBuilder::on(&area).caption(title, ("sans-serif", 24)).margin(18).x_label_area_size(50).y_label_area_size(70).build_cartesian_2d(a..b, a..b).map_err(err)?;
+    chart.configure_mesh().disable_mesh().x_desc("x (mm)").y_desc("y (mm)").label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
+    chart
+        .draw_series(values.iter().enumerate().map(|(c, &v)| {
+            let (ix, iy) = (c % n, c / n);
+            let p = (1e3 * grid.r_edges_m[ix], 1e3 * grid.z_edges_m[iy]);
+            let q = (1e3 * grid.r_edges_m[ix + 1], 1e3 * grid.z_edges_m[iy + 1]);
+            Rectangle::new([p, q], colour_of(v, lo, hi).filled())
+        }))
+        .map_err(err)?;
+    Ok(())
+}

@@ -1,0 +1,169 @@
+//! Writing an analysis to disk: tables (CSV and Parquet), figures (PNG and SVG) and a JSON
+//! summary, for one recording or several overlaid.
+
+use crate::analyses::{Analysis, Distribution, FieldGrid, RadialFrequency};
+use crate::figures::{self, Series};
+use crate::tables::AnalysisError;
+use polars::prelude::*;
+use std::path::{Path, PathBuf};
+
+fn fig(r: Result<Vec<PathBuf>, String>, files: &mut Vec<PathBuf>, what: &str) -> Result<(), AnalysisError> {
+    files.extend(r.map_err(|why| AnalysisError::Invalid(format!("cannot draw {what}: {why}")))?);
+    Ok(())
+}
+
+fn table(mut df: DataFrame, stem: &Path, files: &mut Vec<PathBuf>) -> Result<(), AnalysisError> {
+    let csv = stem.with_extension("csv");
+    crate::tables::write_csv(&mut df, &csv)?;
+    let pq = stem.with_extension("parquet");
+    crate::tables::write_parquet(&mut df, &pq)?;
+    files.push(csv);
+    files.push(pq);
+    Ok(())
+}
+
+fn nr_frame(nr: &RadialFrequency) -> PolarsResult<DataFrame> {
+    DataFrame::new_infer_height(vec![
+        Column::new("r_inner_mm".into(), nr.edges_mm[..nr.counts.len()].to_vec()),
+        Column::new("r_outer_mm".into(), nr.edges_mm[1..].to_vec()),
+        Column::new("impacts".into(), nr.counts.clone()),
+        Column::new("n_per_mm2_s".into(), nr.n_per_mm2_s.clone()),
+        Column::new("error_per_mm2_s".into(), nr.error_per_mm2_s.clone()),
+    ])
+}
+
+fn dist_frame(name: &str, d: &Distribution) -> PolarsResult<DataFrame> {
+    DataFrame::new_infer_height(vec![
+        Column::new(name.into(), d.centres()),
+        Column::new("count".into(), d.counts.clone()),
+        Column::new("density".into(), d.density.clone()),
+    ])
+}
+
+fn field_frame(g: &FieldGrid) -> PolarsResult<DataFrame> {
+    let nr = g.r_edges_m.len() - 1;
+    let cells = g.count.len();
+    let centre = |e: &[f64], k: usize| 0.5 * (e[k] + e[k + 1]);
+    let density = g.density();
+    DataFrame::new_infer_height(vec![
+        Column::new("r_mm".into(), (0..cells).map(|c| 1e3 * centre(&g.r_edges_m, c % nr)).collect::<Vec<_>>()),
+        Column::new("z_mm".into(), (0..cells).map(|c| 1e3 * centre(&g.z_edges_m, c / nr)).collect::<Vec<_>>()),
+        Column::new("samples".into(), g.count.clone()),
+        Column::new("number_density_per_mm3".into(), density.iter().map(|d| d * 1e-9).collect::<Vec<_>>()),
+        Column::new("mean_v_r_m_s".into(), g.mean(&g.sum_vr)),
+        Column::new("mean_v_z_m_s".into(), g.mean(&g.sum_vz)),
+        Column::new("mean_v_phi_m_s".into(), g.mean(&g.sum_vphi)),
+        Column::new("granular_temperature_m2_s2".into(), g.temperature()),
+    ])
+}
+
+/// Writes everything about one recording into `dir`; returns the files written.
+pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
+    std::fs::create_dir_all(dir).map_err(|e| AnalysisError::Write { path: dir.into(), why: e.to_string() })?;
+    let mut files = Vec::new();
+    let p = |name: &str| dir.join(name);
+    table(nr_frame(&a.nr_cover)?, &p("nr_cover"), &mut files)?;
+    table(nr_frame(&a.nr_sonotrode)?, &p("nr_sonotrode"), &mut files)?;
+    table(dist_frame("angle_deg", &a.angle_cover)?, &p("angle_cover"), &mut files)?;
+    table(dist_frame("angle_deg", &a.angle_cover_region_1)?, &p("angle_cover_region_1"), &mut files)?;
+    table(dist_frame("angle_deg", &a.angle_cover_region_2)?, &p("angle_cover_region_2"), &mut files)?;
+    table(dist_frame("v_z_m_s", &a.vz_cover)?, &p("vz_cover"), &mut files)?;
+    table(field_frame(&a.z_profile)?, &p("z_profile"), &mut files)?;
+    table(field_frame(&a.rz_field)?, &p("rz_field"), &mut files)?;
+    let summary = serde_json::json!({ "label": label, "headline": a.headline() });
+    let json = p("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summary).expect("serialisable") + "\n")
+        .map_err(|e| AnalysisError::Write { path: json.clone(), why: e.to_string() })?;
+    files.push(json);
+
+    let w = a.options.window;
+    let span = format!("{label}, t = {:.2}–{:.2} s", w.from, w.to);
+    fig(
+        figures::radial_frequency(&p("nr"), &format!("Surface impact frequency ({span})"), &[
+            ("cover".into(), &a.nr_cover, false),
+            ("sonotrode".into(), &a.nr_sonotrode, true),
+        ]),
+        &mut files,
+        "N(R)",
+    )?;
+    fig(
+        figures::distributions(&p("angles"), &format!("Impact angle on the cover ({label})"), "θ from the normal (degrees)", &[
+            ("all".into(), &a.angle_cover),
+            (format!("from z > {:.0} mm (I)", 1e3 * a.options.z0_m), &a.angle_cover_region_1),
+            (format!("from z < {:.0} mm, r < {:.0} mm (II)", 1e3 * a.options.z0_m, 1e3 * a.options.r0_m), &a.angle_cover_region_2),
+        ]),
+        &mut files,
+        "angles",
+    )?;
+    fig(figures::distributions(&p("vz"), &format!("Vertical impact velocity on the cover ({label})"), "v_z (m/s)", &[("all".into(), &a.vz_cover)]), &mut files, "v_z")?;
+    // Profiles along z.
+    let zg = &a.z_profile;
+    let z_mm: Vec<f64> = zg.z_edges_m.windows(2).map(|e| 1e3 * 0.5 * (e[0] + e[1])).collect();
+    let sphere_mm3 = std::f64::consts::PI * (1e3 * a.sigma_m).powi(3) / 6.0;
+    // Profiles over the chamber's cross-section πR², as the paper's densities.
+    let area_ratio = ((a.radius_m - 0.5 * a.sigma_m) / a.radius_m).powi(2);
+    let density: Vec<f64> = zg.density().iter().map(|d| d * 1e-9 * area_ratio).collect();
+    fig(
+        figures::line_chart(&p("density_z"), &format!("Number density along z ({label})"), "z (mm)", "n (spheres mm⁻³)", &[Series { label: "n(z)".into(), x: z_mm.clone(), y: density.clone(), err: None, dashed: false }], true),
+        &mut files,
+        "density profile",
+    )?;
+    fig(
+        figures::line_chart(&p("packing_z"), &format!("Packing fraction along z ({label})"), "z (mm)", "packing fraction", &[Series { label: "φ(z)".into(), x: z_mm.clone(), y: density.iter().map(|n| n * sphere_mm3).collect(), err: None, dashed: false }], true),
+        &mut files,
+        "packing profile",
+    )?;
+    fig(
+        figures::line_chart(&p("temperature_z"), &format!("Granular temperature along z ({label})"), "z (mm)", "T = ⟨|v − ⟨v⟩|²⟩/3 (m² s⁻²)", &[Series { label: "T(z)".into(), x: z_mm, y: zg.temperature(), err: None, dashed: false }], true),
+        &mut files,
+        "temperature profile",
+    )?;
+    // Maps in (r, z).
+    let g = &a.rz_field;
+    let density_rz: Vec<f64> = g.density().iter().map(|d| d * 1e-9).collect();
+    fig(figures::rz_map(&p("density_rz"), &format!("Number density in (r, z) ({label})"), g, &density_rz, "spheres mm⁻³", None), &mut files, "density map")?;
+    fig(figures::rz_map(&p("temperature_rz"), &format!("Granular temperature in (r, z) ({label})"), g, &g.temperature(), "m² s⁻²", None), &mut files, "temperature map")?;
+    let (vr, vz) = (g.mean(&g.sum_vr), g.mean(&g.sum_vz));
+    let speed: Vec<f64> = vr.iter().zip(&vz).map(|(a, b)| (a * a + b * b).sqrt()).collect();
+    fig(figures::rz_map(&p("velocity_field"), &format!("Mean velocity in (r, z) ({label})"), g, &speed, "|⟨v⟩| (m/s)", Some((&vr, &vz))), &mut files, "velocity field")?;
+    let m = &a.impact_map;
+    fig(
+        figures::impact_map(&p("impact_map"), &format!("Impacts on the cover, {:.2} s ({label})", a.options.map_window_s.min(w.duration())), &m.x_m, &m.y_m, a.radius_m),
+        &mut files,
+        "impact map",
+    )?;
+    fig(figures::grid_map(&p("hit_grid"), &format!("Hits per {:.0} mm cell on the cover ({label})", 1e3 * m.cell_m), &m.grid, m.side(), m.half_width_m), &mut files, "hit grid")?;
+    fig(
+        figures::snapshot(&p("snapshot"), &format!("Spheres in (r, z) at t = {:.3} s ({label})", a.snapshot_time_s), &a.snapshot_r_m, &a.snapshot_z_m, a.radius_m, a.height_m),
+        &mut files,
+        "snapshot",
+    )?;
+    Ok(files)
+}
+
+/// Overlays several recordings in one figure each (Figs 3–7): N(R) on the cover, N(R) on
+/// cover and sonotrode, the angle and v_z distributions; and a summary of all headlines.
+pub fn write_overlay(runs: &[(String, &Analysis)], dir: &Path, varying: &str) -> Result<Vec<PathBuf>, AnalysisError> {
+    std::fs::create_dir_all(dir).map_err(|e| AnalysisError::Write { path: dir.into(), why: e.to_string() })?;
+    let mut files = Vec::new();
+    let p = |name: &str| dir.join(name);
+    let cover: Vec<(String, &RadialFrequency, bool)> = runs.iter().map(|(l, a)| (l.clone(), &a.nr_cover, false)).collect();
+    fig(figures::radial_frequency(&p("overlay_nr_cover"), &format!("N(R) on the cover, varying {varying}"), &cover), &mut files, "N(R) overlay")?;
+    let mut both: Vec<(String, &RadialFrequency, bool)> = Vec::new();
+    for (l, a) in runs {
+        both.push((format!("{l}, cover"), &a.nr_cover, false));
+        both.push((format!("{l}, sonotrode"), &a.nr_sonotrode, true));
+    }
+    fig(figures::radial_frequency(&p("overlay_nr_cover_sonotrode"), &format!("N(R), cover (solid) and sonotrode (dashed), varying {varying}"), &both), &mut files, "N(R) cover/sonotrode")?;
+    let angles: Vec<(String, &Distribution)> = runs.iter().map(|(l, a)| (l.clone(), &a.angle_cover)).collect();
+    fig(figures::distributions(&p("overlay_angles"), &format!("Impact angle on the cover, varying {varying}"), "θ from the normal (degrees)", &angles), &mut files, "angle overlay")?;
+    let vz: Vec<(String, &Distribution)> = runs.iter().map(|(l, a)| (l.clone(), &a.vz_cover)).collect();
+    fig(figures::distributions(&p("overlay_vz"), &format!("Vertical impact velocity on the cover, varying {varying}"), "v_z (m/s)", &vz), &mut files, "v_z overlay")?;
+    let summary: serde_json::Map<String, serde_json::Value> =
+        runs.iter().map(|(l, a)| (l.clone(), serde_json::to_value(a.headline()).expect("serialisable"))).collect();
+    let json = p("summary.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&summary).expect("serialisable") + "\n")
+        .map_err(|e| AnalysisError::Write { path: json.clone(), why: e.to_string() })?;
+    files.push(json);
+    Ok(files)
+}

@@ -1,0 +1,318 @@
+//! Replaying a recording into Polars DataFrames.
+//!
+//! Three tables, built chunk by chunk so that a recording far larger than memory streams
+//! through with bounded memory:
+//!
+//! - **impacts**: one row per wall impact (cover, sonotrode, side wall);
+//! - **collisions**: one row per sphere–sphere collision;
+//! - **samples**: every sphere at regular sample times.
+//!
+//! Only the recording is read: positions and velocities come from its exact replay.
+
+use polars::prelude::*;
+use sonopeen_engine::EventKind;
+use sonopeen_record::layout::FLAG_GRAZING;
+use sonopeen_record::{RecordError, Recording};
+
+/// Rows per chunk handed to a consumer.
+pub const CHUNK_ROWS: usize = 1 << 20;
+
+/// A window of simulated time, [from, to).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Window {
+    pub from: f64,
+    pub to: f64,
+}
+
+impl Window {
+    /// From the end of the warm-up to the end of the run: what analyses use by default.
+    pub fn after_warmup(rec: &Recording) -> Window {
+        let run = &rec.config().run;
+        Window { from: run.warmup_s, to: run.warmup_s + run.duration_s }
+    }
+
+    /// Its length, s.
+    pub fn duration(&self) -> f64 {
+        self.to - self.from
+    }
+
+    #[inline]
+    pub fn contains(&self, t: f64) -> bool {
+        t >= self.from && t < self.to
+    }
+}
+
+/// The name of a wall in the `wall` column.
+pub fn wall_name(kind: EventKind) -> &'static str {
+    match kind {
+        EventKind::Cover => "cover",
+        EventKind::Sonotrode => "sonotrode",
+        EventKind::SideWall => "side",
+        EventKind::Pair => "pair",
+    }
+}
+
+/// Columns of the impacts table, filled row by row.
+#[derive(Default)]
+struct ImpactColumns {
+    time_s: Vec<f64>,
+    wall: Vec<&'static str>,
+    sphere: Vec<u32>,
+    x_m: Vec<f64>,
+    y_m: Vec<f64>,
+    z_m: Vec<f64>,
+    r_m: Vec<f64>,
+    azimuth_rad: Vec<f64>,
+    v_normal_m_s: Vec<f64>,
+    v_tangential_m_s: Vec<f64>,
+    angle_deg: Vec<f64>,
+    v_z_m_s: Vec<f64>,
+    kinetic_energy_j: Vec<f64>,
+    from_r_m: Vec<f64>,
+    from_z_m: Vec<f64>,
+}
+
+impl ImpactColumns {
+    fn len(&self) -> usize {
+        self.time_s.len()
+    }
+
+    fn take(&mut self) -> PolarsResult<DataFrame> {
+        let c = std::mem::take(self);
+        DataFrame::new_infer_height(vec![
+            Column::new("time_s".into(), c.time_s),
+            Column::new("wall".into(), c.wall),
+            Column::new("sphere".into(), c.sphere),
+            Column::new("x_m".into(), c.x_m),
+            Column::new("y_m".into(), c.y_m),
+            Column::new("z_m".into(), c.z_m),
+            Column::new("r_m".into(), c.r_m),
+            Column::new("azimuth_rad".into(), c.azimuth_rad),
+            Column::new("v_normal_m_s".into(), c.v_normal_m_s),
+            Column::new("v_tangential_m_s".into(), c.v_tangential_m_s),
+            Column::new("angle_deg".into(), c.angle_deg),
+            Column::new("v_z_m_s".into(), c.v_z_m_s),
+            Column::new("kinetic_energy_j".into(), c.kinetic_energy_j),
+            Column::new("from_r_m".into(), c.from_r_m),
+            Column::new("from_z_m".into(), c.from_z_m),
+        ])
+    }
+}
+
+/// Errors of the analyses.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    #[error(transparent)]
+    Record(#[from] RecordError),
+    #[error("dataframe: {0}")]
+    Polars(#[from] PolarsError),
+    #[error("cannot write {path}: {why}")]
+    Write { path: std::path::PathBuf, why: String },
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// Streams the impacts table in chunks of at most [`CHUNK_ROWS`] rows to `sink`.
+///
+/// Normal speed is the approach speed along the wall's normal, relative to the wall (the
+/// sonotrode moves); tangential speed is what remains of the relative velocity; the impact
+/// angle is measured from the normal, θ = atan2(v_t, v_n). `from_r_m`, `from_z_m` give where
+/// the sphere's previous event happened: the region it came from (Fig 10).
+pub fn impacts_chunked(
+    rec: &Recording,
+    window: Window,
+    mut sink: impl FnMut(DataFrame) -> Result<(), AnalysisError>,
+    mut progress: impl FnMut(f64),
+) -> Result<u64, AnalysisError> {
+    let mass = rec.config().shot.mass_kg();
+    let n = rec.config().shot.count as usize;
+    let mut previous: Vec<Option<[f64; 3]>> = vec![None; n];
+    let mut cols = ImpactColumns::default();
+    let mut rows = 0u64;
+    let mut replay = rec.replay();
+    let mut seen = 0u64;
+    while let Some(event) = replay.next() {
+        let e = event?;
+        let t = e.record.time_s;
+        seen += 1;
+        if seen % 65536 == 0 {
+            progress(t);
+        }
+        if t >= window.to {
+            break;
+        }
+        let kind = e.record.event_kind().expect("replay checks kinds");
+        let i = e.record.i as usize;
+        let from = previous[i].replace(e.r_i);
+        if kind == EventKind::Pair {
+            previous[e.record.j as usize] = Some(e.r_j);
+            continue;
+        }
+        if e.record.flags & FLAG_GRAZING != 0 || !window.contains(t) {
+            continue;
+        }
+        let [x, y, z] = e.r_i;
+        let rho = (x * x + y * y).sqrt();
+        let v = e.v_i_before;
+        // The wall's normal pointing into it, and the velocity relative to the wall.
+        let n_hat = match kind {
+            EventKind::Cover => [0.0, 0.0, 1.0],
+            EventKind::Sonotrode => [0.0, 0.0, -1.0],
+            _ => [x / rho, y / rho, 0.0],
+        };
+        let v_rel = [v[0], v[1], v[2] - if kind == EventKind::Sonotrode { e.wall_velocity } else { 0.0 }];
+        let vn = v_rel[0] * n_hat[0] + v_rel[1] * n_hat[1] + v_rel[2] * n_hat[2];
+        let vt = {
+            let t = [v_rel[0] - vn * n_hat[0], v_rel[1] - vn * n_hat[1], v_rel[2] - vn * n_hat[2]];
+            (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()
+        };
+        let from = from.unwrap_or([f64::NAN; 3]);
+        cols.time_s.push(t);
+        cols.wall.push(wall_name(kind));
+        cols.sphere.push(i as u32);
+        cols.x_m.push(x);
+        cols.y_m.push(y);
+        cols.z_m.push(z);
+        cols.r_m.push(rho);
+        cols.azimuth_rad.push(y.atan2(x));
+        cols.v_normal_m_s.push(vn);
+        cols.v_tangential_m_s.push(vt);
+        cols.angle_deg.push(vt.atan2(vn).to_degrees());
+        cols.v_z_m_s.push(v[2]);
+        cols.kinetic_energy_j.push(0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+        cols.from_r_m.push((from[0] * from[0] + from[1] * from[1]).sqrt());
+        cols.from_z_m.push(from[2]);
+        rows += 1;
+        if cols.len() >= CHUNK_ROWS {
+            sink(cols.take()?)?;
+        }
+    }
+    if cols.len() > 0 {
+        sink(cols.take()?)?;
+    }
+    Ok(rows)
+}
+
+/// The whole impacts table in memory (short recordings, exports).
+pub fn impacts(rec: &Recording, window: Window) -> Result<DataFrame, AnalysisError> {
+    let mut frames = Vec::new();
+    impacts_chunked(rec, window, |df| Ok(frames.push(df)), |_| {})?;
+    concat_frames(frames, empty_impacts)
+}
+
+fn empty_impacts() -> PolarsResult<DataFrame> {
+    ImpactColumns::default().take()
+}
+
+fn concat_frames(frames: Vec<DataFrame>, empty: fn() -> PolarsResult<DataFrame>) -> Result<DataFrame, AnalysisError> {
+    let mut it = frames.into_iter();
+    let Some(mut df) = it.next() else { return Ok(empty()?) };
+    for f in it {
+        df.vstack_mut(&f)?;
+    }
+    Ok(df)
+}
+
+/// Sphere–sphere collisions: time, spheres, contact point, normal relative speed.
+pub fn collisions(rec: &Recording, window: Window) -> Result<DataFrame, AnalysisError> {
+    let (mut t, mut i, mut j, mut x, mut y, mut z, mut r, mut vn) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for event in rec.replay() {
+        let e = event?;
+        if e.record.time_s >= window.to {
+            break;
+        }
+        if e.record.kind != EventKind::Pair as u8 || e.record.flags & FLAG_GRAZING != 0 || !window.contains(e.record.time_s) {
+            continue;
+        }
+        let c = [0.5 * (e.r_i[0] + e.r_j[0]), 0.5 * (e.r_i[1] + e.r_j[1]), 0.5 * (e.r_i[2] + e.r_j[2])];
+        let d = [e.r_j[0] - e.r_i[0], e.r_j[1] - e.r_i[1], e.r_j[2] - e.r_i[2]];
+        let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let u = [e.v_i_before[0] - e.v_j_before[0], e.v_i_before[1] - e.v_j_before[1], e.v_i_before[2] - e.v_j_before[2]];
+        t.push(e.record.time_s);
+        i.push(e.record.i);
+        j.push(e.record.j);
+        x.push(c[0]);
+        y.push(c[1]);
+        z.push(c[2]);
+        r.push((c[0] * c[0] + c[1] * c[1]).sqrt());
+        vn.push((u[0] * d[0] + u[1] * d[1] + u[2] * d[2]) / dist);
+    }
+    Ok(DataFrame::new_infer_height(vec![
+        Column::new("time_s".into(), t),
+        Column::new("i".into(), i),
+        Column::new("j".into(), j),
+        Column::new("x_m".into(), x),
+        Column::new("y_m".into(), y),
+        Column::new("z_m".into(), z),
+        Column::new("r_m".into(), r),
+        Column::new("v_normal_m_s".into(), vn),
+    ])?)
+}
+
+/// Sample times every `dt` over a window.
+pub fn sample_times(window: Window, dt: f64) -> Vec<f64> {
+    let n = (window.duration() / dt).floor().max(0.0) as usize;
+    (0..n).map(|k| window.from + (k as f64 + 0.5) * dt).collect()
+}
+
+/// Streams the samples table (every sphere at each time) to `sink`, one chunk per batch
+/// of times.
+pub fn samples_chunked(
+    rec: &Recording,
+    times: &[f64],
+    mut sink: impl FnMut(DataFrame) -> Result<(), AnalysisError>,
+    mut progress: impl FnMut(f64),
+) -> Result<(), AnalysisError> {
+    let n = rec.config().shot.count as usize;
+    let per_chunk = (CHUNK_ROWS / n.max(1)).max(1);
+    let Some(&first) = times.first() else { return Ok(()) };
+    let mut replay = rec.replay_from(first)?;
+    for batch in times.chunks(per_chunk) {
+        let mut cols: [Vec<f64>; 10] = Default::default();
+        let mut sphere = Vec::with_capacity(batch.len() * n);
+        for &t in batch {
+            replay.advance_to(t)?;
+            progress(t);
+            for (k, s) in replay.states_at(t).into_iter().enumerate() {
+                let [x, y, z] = s.r;
+                let rho = (x * x + y * y).sqrt();
+                let (c, sn) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
+                let vals = [t, x, y, z, rho, s.v[0], s.v[1], s.v[2], s.v[0] * c + s.v[1] * sn, -s.v[0] * sn + s.v[1] * c];
+                for (col, v) in cols.iter_mut().zip(vals) {
+                    col.push(v);
+                }
+                sphere.push(k as u32);
+            }
+        }
+        let names = ["time_s", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
+        let mut columns: Vec<Column> = names.iter().zip(cols).map(|(name, c)| Column::new((*name).into(), c)).collect();
+        columns.insert(1, Column::new("sphere".into(), sphere));
+        sink(DataFrame::new_infer_height(columns)?)?;
+    }
+    Ok(())
+}
+
+/// The whole samples table in memory.
+pub fn samples(rec: &Recording, times: &[f64]) -> Result<DataFrame, AnalysisError> {
+    let mut frames = Vec::new();
+    samples_chunked(rec, times, |df| Ok(frames.push(df)), |_| {})?;
+    concat_frames(frames, || {
+        let names = ["time_s", "sphere", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
+        DataFrame::new_infer_height(names.iter().map(|n| Column::new((*n).into(), Vec::<f64>::new())).collect())
+    })
+}
+
+/// Writes a table as Parquet.
+pub fn write_parquet(df: &mut DataFrame, path: &std::path::Path) -> Result<(), AnalysisError> {
+    let file = std::fs::File::create(path).map_err(|e| AnalysisError::Write { path: path.into(), why: e.to_string() })?;
+    ParquetWriter::new(file).finish(df)?;
+    Ok(())
+}
+
+/// Writes a table as CSV.
+pub fn write_csv(df: &mut DataFrame, path: &std::path::Path) -> Result<(), AnalysisError> {
+    let file = std::fs::File::create(path).map_err(|e| AnalysisError::Write { path: path.into(), why: e.to_string() })?;
+    CsvWriter::new(file).finish(df)?;
+    Ok(())
+}

@@ -1,0 +1,314 @@
+//! Analyses against known answers: synthetic tables with prescribed laws, and recordings of
+//! systems whose statistics kinetic theory gives.
+
+use polars::prelude::*;
+use rand::{RngExt, SeedableRng};
+use sonopeen_analysis::analyses::{Distribution, FieldGrid, RadialFrequency, Selection};
+use sonopeen_analysis::{analyse, report, tables, Options, Window};
+use sonopeen_record::{session, RecorderOptions, Recording};
+use std::path::PathBuf;
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sonopeen-analysis-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+fn impacts_frame(r: &[f64], angle: &[f64], time: &[f64]) -> DataFrame {
+    let n = r.len();
+    DataFrame::new_infer_height(vec![
+        Column::new("time_s".into(), time.to_vec()),
+        Column::new("wall".into(), vec!["cover"; n]),
+        Column::new("r_m".into(), r.to_vec()),
+        Column::new("angle_deg".into(), angle.to_vec()),
+        Column::new("from_z_m".into(), vec![0.03; n]),
+        Column::new("from_r_m".into(), vec![0.01; n]),
+    ])
+    .unwrap()
+}
+
+#[test]
+fn impacts_uniform_in_area_give_a_flat_n_of_r_of_the_right_magnitude() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let (rw, duration, n) = (0.0335, 2.0, 400_000);
+    // Uniform in the disc: r = rw √u.
+    let r: Vec<f64> = (0..n).map(|_| rw * rng.random::<f64>().sqrt()).collect();
+    let t: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..duration)).collect();
+    let df = impacts_frame(&r, &vec![0.0; n], &t);
+    let window = Window { from: 0.0, to: duration };
+    let mut nr = RadialFrequency::new("cover", rw, 1e-3, duration);
+    nr.add(&df, &Selection::wall("cover"), window).unwrap();
+    nr.finish();
+    let expected = n as f64 / (std::f64::consts::PI * (1e3 * rw).powi(2) * duration);
+    for (k, (&v, &e)) in nr.n_per_mm2_s.iter().zip(&nr.error_per_mm2_s).enumerate() {
+        assert!((v - expected).abs() < 5.0 * e + 1e-12, "annulus {k}: {v} ± {e} against {expected}");
+    }
+    let (centre, _) = nr.over(0.0, 5.0);
+    assert!((centre / expected - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn a_known_impact_angle_law_is_recovered() {
+    // θ with density ∝ sin θ cos θ on [0°, 90°] (the cosine law): θ = asin(√u).
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let n = 200_000;
+    let angle: Vec<f64> = (0..n).map(|_| rng.random::<f64>().sqrt().asin().to_degrees()).collect();
+    let df = impacts_frame(&vec![0.01; n], &angle, &vec![0.5; n]);
+    let window = Window { from: 0.0, to: 1.0 };
+    let mut d = Distribution::new("angle", 0.0, 90.0, 2.0);
+    d.add(&df, col("wall").eq(lit("cover")).and(col("time_s").lt(lit(window.to))), col("angle_deg")).unwrap();
+    d.finish();
+    let law = |deg: f64| (2.0 * deg.to_radians()).sin() * std::f64::consts::PI / 180.0;
+    for (x, p) in d.centres().iter().zip(&d.density) {
+        assert!((p - law(*x)).abs() < 0.06 * law(45.0), "θ = {x}: {p} against {}", law(*x));
+    }
+    assert!((d.mean - 45.0).abs() < 0.3, "mean {}", d.mean);
+    assert!((d.peak - 45.0).abs() <= 4.0, "peak {}", d.peak);
+    assert!((d.p50 - 45.0).abs() < 0.5, "median {}", d.p50);
+}
+
+#[test]
+fn a_prescribed_velocity_field_is_recovered() {
+    // Samples with v_r = a r, v_z = b (z − z_c), v_φ = c, thermal noise of known variance.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (a, b, c, zc, sd) = (20.0, -10.0, 0.3, 0.02, 0.1);
+    let n = 300_000;
+    type V = Vec<f64>;
+    let (mut t, mut x, mut y, mut z, mut rr, mut vx, mut vy, mut vz, mut vr, mut vp): (V, V, V, V, V, V, V, V, V, V) = Default::default();
+    let mut sphere = Vec::new();
+    for k in 0..n {
+        let r: f64 = 0.0335 * rng.random::<f64>().sqrt();
+        let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let zz: f64 = rng.random_range(0.0015..0.0385);
+        let noise = |rng: &mut rand_chacha::ChaCha8Rng| sd * (rng.random::<f64>() + rng.random::<f64>() + rng.random::<f64>() - 1.5) * 2.0;
+        let (w_r, w_z, w_p) = (a * r + noise(&mut rng), b * (zz - zc) + noise(&mut rng), c + noise(&mut rng));
+        let (cs, sn) = (phi.cos(), phi.sin());
+        t.push(0.0);
+        sphere.push(k as u32);
+        x.push(r * cs);
+        y.push(r * sn);
+        z.push(zz);
+        rr.push(r);
+        vx.push(w_r * cs - w_p * sn);
+        vy.push(w_r * sn + w_p * cs);
+        vz.push(w_z);
+        vr.push(w_r);
+        vp.push(w_p);
+    }
+    let df = DataFrame::new_infer_height(vec![
+        Column::new("time_s".into(), t),
+        Column::new("sphere".into(), sphere),
+        Column::new("x_m".into(), x),
+        Column::new("y_m".into(), y),
+        Column::new("z_m".into(), z),
+        Column::new("r_m".into(), rr),
+        Column::new("vx_m_s".into(), vx),
+        Column::new("vy_m_s".into(), vy),
+        Column::new("vz_m_s".into(), vz),
+        Column::new("v_r_m_s".into(), vr),
+        Column::new("v_phi_m_s".into(), vp),
+    ])
+    .unwrap();
+    let mut g = FieldGrid::new(0.0335, 10, 0.0015, 0.0385, 10);
+    g.add(&df, 1).unwrap();
+    let (mr, mz, mp) = (g.mean(&g.sum_vr), g.mean(&g.sum_vz), g.mean(&g.sum_vphi));
+    let temp = g.temperature();
+    // Variance of the noise: (2 sd)² × 3 / 12 per component.
+    let var = (2.0 * sd) * (2.0 * sd) * 3.0 / 12.0;
+    for iz in 0..10 {
+        for ir in 0..10 {
+            let cell = iz * 10 + ir;
+            if g.count[cell] < 500.0 {
+                continue;
+            }
+            let r = 0.5 * (g.r_edges_m[ir] + g.r_edges_m[ir + 1]);
+            let zz = 0.5 * (g.z_edges_m[iz] + g.z_edges_m[iz + 1]);
+            let tol = 4.0 * (var / g.count[cell]).sqrt() + 0.02;
+            // ⟨a r⟩ over an annulus is a ⟨r⟩ with area weighting: close to the centre's value.
+            assert!((mr[cell] - a * r).abs() < tol + a * 0.0035 * 0.1, "v_r at ({r}, {zz}): {}", mr[cell]);
+            assert!((mz[cell] - b * (zz - zc)).abs() < tol, "v_z at ({r}, {zz}): {}", mz[cell]);
+            assert!((mp[cell] - c).abs() < tol);
+            assert!(temp[cell] > 0.5 * var && temp[cell] < 2.0 * var, "temperature {}", temp[cell]);
+        }
+    }
+    // Density: the uniform samples give N / V per cell volume.
+    let dens = g.density();
+    let v_total = std::f64::consts::PI * 0.0335f64.powi(2) * 0.037;
+    let mean: f64 = dens.iter().sum::<f64>() / dens.len() as f64;
+    assert!((mean * v_total / n as f64 - 1.0).abs() < 0.05);
+}
+
+/// An elastic ideal-ish gas in the chamber without gravity, recorded.
+fn effusion_recording() -> (PathBuf, sonopeen_engine::Config) {
+    let toml = r#"
+[domain]
+kind = "chamber"
+radius_m = 0.035
+height_m = 0.040
+[shot]
+count = 100
+diameter_m = 0.003
+[gravity]
+g_m_s2 = 0.0
+[sonotrode]
+amplitude_m = 0.0
+frequency_hz = 20000.0
+[restitution]
+pair = { law = "constant", c = 1.0 }
+side_wall = { law = "constant", c = 1.0 }
+cover = { law = "constant", c = 1.0 }
+sonotrode = { law = "constant", c = 1.0 }
+[collapse]
+tc_s = 0.0
+[initial]
+rms_speed_m_s = 1.0
+[run]
+seed = 11
+duration_s = 20.0
+warmup_s = 1.0
+"#;
+    let cfg = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "effusion" }, &[]).unwrap();
+    let path = temp("effusion.mcap");
+    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    (path, cfg)
+}
+
+#[test]
+fn an_equilibrium_gas_hits_the_cover_as_kinetic_theory_says() {
+    // Wall flux Φ = n_c v̄ / 4 with v̄ = √(8 kT / π m), n_c = n Z the contact density
+    // (Z ≈ 1 + 4φ), impact angles with density sin 2θ (the cosine law) and normal speeds
+    // with density ∝ v exp(−v² m / 2kT), mean √(π kT / 2m).
+    let (path, cfg) = effusion_recording();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options { sample_dt_s: 0.01, ..Options::paper(w) }, |_, _| {}).unwrap();
+    let sigma = cfg.shot.diameter_m;
+    let rw = 0.035 - sigma / 2.0;
+    let volume = std::f64::consts::PI * rw * rw * (0.040 - sigma);
+    let n = cfg.shot.count as f64 / volume;
+    let phi = n * std::f64::consts::PI * sigma.powi(3) / 6.0;
+    // kT/m from the replayed states: ⟨v²⟩/3.
+    let states = rec.states_at(&[w.from, 0.5 * (w.from + w.to), w.to]).unwrap();
+    let kt_m: f64 = states.iter().flatten().map(|s| s.v.iter().map(|x| x * x).sum::<f64>()).sum::<f64>() / (3.0 * 3.0 * cfg.shot.count as f64);
+    let vbar = (8.0 * kt_m / std::f64::consts::PI).sqrt();
+    let flux = n * (1.0 + 4.0 * phi) * vbar / 4.0 * 1e-6; // per mm² per s
+    let h = a.headline();
+    let (all, err) = a.nr_cover.over(0.0, 1e9);
+    println!("effusion: N = {all:.4} ± {err:.4} mm⁻² s⁻¹ against n Z v̄/4 = {flux:.4}; centre {:.4}, border {:.4}", h.n_cover_centre, h.n_cover_border);
+    assert!((all - flux).abs() < 3.0 * err + 0.02 * flux, "{all} against {flux}");
+    let d = &a.angle_cover;
+    let law = |deg: f64| (2.0 * deg.to_radians()).sin() * std::f64::consts::PI / 180.0;
+    let rms: f64 = (d.centres().iter().zip(&d.density).map(|(x, p)| (p - law(*x)).powi(2)).sum::<f64>() / d.density.len() as f64).sqrt();
+    println!("effusion: angle density rms deviation from sin 2θ: {rms:.5} (peak {:.4}); mean θ {:.2}°", law(45.0), d.mean);
+    assert!(rms < 0.12 * law(45.0), "rms {rms}");
+    assert!((d.mean - 45.0).abs() < 2.0, "mean angle {}", d.mean);
+    let v_mean_theory = (std::f64::consts::PI * kt_m / 2.0).sqrt();
+    println!("effusion: mean normal impact speed {:.4} m/s against √(π kT/2m) = {v_mean_theory:.4}", a.vz_cover.mean);
+    assert!((a.vz_cover.mean / v_mean_theory - 1.0).abs() < 0.03);
+}
+
+#[test]
+fn a_barometric_gas_gives_an_exponential_density_profile_with_the_right_scale_height() {
+    let toml = r#"
+[domain]
+kind = "chamber"
+radius_m = 0.035
+height_m = 0.15
+[shot]
+count = 200
+diameter_m = 0.003
+[sonotrode]
+amplitude_m = 0.0
+frequency_hz = 20000.0
+[restitution]
+pair = { law = "constant", c = 1.0 }
+side_wall = { law = "constant", c = 1.0 }
+cover = { law = "constant", c = 1.0 }
+sonotrode = { law = "constant", c = 1.0 }
+[collapse]
+tc_s = 0.0
+[initial]
+rms_speed_m_s = 0.3
+[run]
+seed = 12
+duration_s = 60.0
+warmup_s = 20.0
+"#;
+    let cfg = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "barometric" }, &[]).unwrap();
+    let path = temp("barometric.mcap");
+    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options { sample_dt_s: 0.005, field_bin_m: 2.5e-3, ..Options::paper(w) }, |_, _| {}).unwrap();
+    let g = &a.z_profile;
+    let temp = g.temperature();
+    let dens = g.density();
+    // kT/m averaged over the samples, and the second-virial barometric law
+    // ln n + 2 b n = C − z/h, b = 2πσ³/3.
+    let kt_m: f64 = temp.iter().zip(&g.count).map(|(t, c)| if t.is_finite() { t * c } else { 0.0 }).sum::<f64>() / g.count.iter().sum::<f64>();
+    let h = kt_m / 9.81;
+    let b2 = 2.0 * std::f64::consts::PI * 0.003f64.powi(3) / 3.0;
+    let (mut sw, mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for iz in 0..dens.len() {
+        let z = 0.5 * (g.z_edges_m[iz] + g.z_edges_m[iz + 1]) - 0.0015;
+        if z > 3.0 * h || g.count[iz] < 100.0 {
+            continue;
+        }
+        let y = dens[iz].ln() + 2.0 * b2 * dens[iz];
+        let wgt = g.count[iz];
+        sw += wgt;
+        sx += wgt * z;
+        sy += wgt * y;
+        sxx += wgt * z * z;
+        sxy += wgt * z * y;
+    }
+    let h_fit = -(sw * sxx - sx * sx) / (sw * sxy - sx * sy);
+    println!("barometric (analysis): scale height {:.3} mm against kT/mg {:.3} mm", 1e3 * h_fit, 1e3 * h);
+    assert!((h_fit / h - 1.0).abs() < 0.03, "{h_fit} against {h}");
+}
+
+#[test]
+fn every_figure_and_table_is_written_from_a_real_recording() {
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n200"),
+        &["run.warmup_s=0.2".into(), "run.duration_s=0.5".into()],
+    )
+    .unwrap();
+    let path = temp("figures.mcap");
+    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options::paper(w), |_, _| {}).unwrap();
+    let dir = temp("figures-out");
+    let files = report::write_one(&a, "N = 200", &dir).unwrap();
+    let overlay = report::write_overlay(&[("N = 200".into(), &a), ("again".into(), &a)], &dir, "N").unwrap();
+    let mut pngs = 0;
+    for f in files.iter().chain(&overlay) {
+        let bytes = std::fs::read(f).unwrap();
+        match f.extension().and_then(|e| e.to_str()) {
+            Some("png") => {
+                assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", f.display());
+                // Width and height from the IHDR chunk.
+                let (w, h) = (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
+                assert_eq!((w, h), (960, 640));
+                assert!(bytes.len() > 10_000, "{} is nearly empty", f.display());
+                pngs += 1;
+            }
+            Some("svg") => {
+                let text = String::from_utf8(bytes).unwrap();
+                assert!(text.contains("<svg") && text.matches('<').count() > 50, "{}", f.display());
+                assert!(text.matches("<text").count() >= 8, "{} has too few labels", f.display());
+            }
+            Some("csv") | Some("json") => assert!(!bytes.is_empty()),
+            Some("parquet") => assert_eq!(&bytes[..4], b"PAR1"),
+            _ => {}
+        }
+    }
+    assert_eq!(pngs, 12 + 4, "every figure kind");
+    // The exported tables read back.
+    let df = ParquetReader::new(std::fs::File::open(dir.join("nr_cover.parquet")).unwrap()).finish().unwrap();
+    assert_eq!(df.height(), a.nr_cover.counts.len());
+    let impacts = tables::impacts(&rec, w).unwrap();
+    assert_eq!(impacts.height() as u64, a.impacts);
+    assert!(impacts.column("angle_deg").unwrap().f64().unwrap().into_no_null_iter().all(|x| (0.0..=90.0).contains(&x)));
+}
