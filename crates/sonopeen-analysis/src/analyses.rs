@@ -369,14 +369,14 @@ pub struct Options {
 
 impl Options {
     /// The paper's choices: 1 mm annuli, 1° angle bins, 0.25 m/s speed bins, 1.5 mm field
-    /// bins, z0 = 20 mm and R0 = 30 mm (§3.3), a 1 s impact map (Fig 2).
+    /// bins from states sampled every 10 ms, z0 = 20 mm and R0 = 30 mm (§3.3), a 1 s impact map (Fig 2).
     pub fn paper(window: Window) -> Options {
         Options {
             window,
             dr_m: 1e-3,
             angle_bin_deg: 1.0,
             vz_bin_m_s: 0.25,
-            sample_dt_s: 1e-3,
+            sample_dt_s: 1e-2,
             field_bin_m: 1.5e-3,
             z0_m: 0.020,
             r0_m: 0.030,

@@ -9,6 +9,7 @@ use sonopeen_engine::{Config, Counters, EventKind, LazyState, State};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Why a recording cannot be read.
 #[derive(Debug, thiserror::Error)]
@@ -46,7 +47,7 @@ pub struct Keyframe {
 
 /// One message, decoded.
 enum Item {
-    Block(Vec<u8>),
+    Block(Payload),
     Keyframe(Keyframe),
     Stats(StatsRecord),
 }
@@ -54,7 +55,7 @@ enum Item {
 /// An open recording (memory-mapped: nothing is read until asked for).
 pub struct Recording {
     path: PathBuf,
-    map: Mmap,
+    map: Arc<Mmap>,
     config: Config,
     metadata: BTreeMap<String, String>,
     summary: Option<mcap::Summary>,
@@ -115,7 +116,7 @@ impl Recording {
         let config = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
             .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
         let summary = mcap::Summary::read(&map).ok().flatten();
-        Ok(Recording { path, map, config, metadata, summary })
+        Ok(Recording { path, map: Arc::new(map), config, metadata, summary })
     }
 
     /// The file.
@@ -173,81 +174,43 @@ impl Recording {
     /// trusts the lengths inside a chunk: a damaged file could make it allocate without
     /// bound. Here a chunk's declared size is bounded, its CRC checked, and only then are
     /// its records parsed, with lengths limited to the chunk.
-    fn raw(&self) -> impl Iterator<Item = Result<(usize, u64, u64, Vec<u8>), RecordError>> + '_ {
+    fn raw(&self) -> impl Iterator<Item = Result<Message, RecordError>> + '_ {
+        // A worker thread walks the file and decompresses chunk after chunk, a few ahead of
+        // the consumer, so that decompression overlaps decoding and analysis.
+        let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Result<Message, RecordError>>>(4);
+        let map = self.map.clone();
+        let path = self.path.clone();
         let complete = self.is_complete();
-        let mut channels = Channels::default();
-        let mut pending = std::collections::VecDeque::new();
-        let mut records = mcap::read::LinearReader::new(&self.map).map_err(|e| self.corrupt(e));
-        let mut done = false;
-        std::iter::from_fn(move || loop {
-            if let Some(m) = pending.pop_front() {
-                return Some(Ok(m));
-            }
-            if done {
-                return None;
-            }
-            let fail = |done: &mut bool, e: RecordError| {
-                *done = true;
-                if complete { Some(Err(e)) } else { None }
-            };
-            let reader = match records.as_mut() {
-                Ok(r) => r,
-                Err(_) => {
-                    done = true;
-                    let Err(e) = std::mem::replace(&mut records, Err(self.corrupt("unreadable"))) else { unreachable!() };
-                    return Some(Err(e));
+        std::thread::spawn(move || {
+            let corrupt = |why: String| RecordError::Corrupt { path: path.clone(), why };
+            let mut reader = Records { map: &map, at: mcap::MAGIC.len() };
+            let mut channels = Channels::default();
+            loop {
+                let mut batch = Vec::new();
+                let step = match reader.next() {
+                    None => break,
+                    Some(Err(e)) => Err(corrupt(e)),
+                    Some(Ok(mcap::records::Record::Chunk { header, data })) => decode_chunk(&path, &header, &data, &mut channels, &mut batch),
+                    Some(Ok(mcap::records::Record::DataEnd(_))) => break,
+                    Some(Ok(other)) => channels.take(&path, other, None, &mut batch),
+                };
+                let failed = step.is_err();
+                let mut out: Vec<Result<Message, RecordError>> = batch.into_iter().map(Ok).collect();
+                if let Err(e) = step {
+                    // A damaged tail ends an incomplete file quietly; in a complete one it is an error.
+                    if complete {
+                        out.push(Err(e));
+                    }
                 }
-            };
-            let record = match reader.next() {
-                None => {
-                    done = true;
-                    continue;
+                if !out.is_empty() && tx.send(out).is_err() {
+                    return;
                 }
-                Some(Err(e)) => return fail(&mut done, self.corrupt(e)),
-                Some(Ok(r)) => r,
-            };
-            let step = match record {
-                mcap::records::Record::Chunk { header, data } => self.decode_chunk(&header, &data, &mut channels, &mut pending),
-                mcap::records::Record::DataEnd(_) => {
-                    done = true;
-                    Ok(())
+                if failed {
+                    return;
                 }
-                other => channels.take(self, other, &mut pending),
-            };
-            if let Err(e) = step {
-                return fail(&mut done, e);
             }
-        })
-    }
-
-    /// Decompresses and checks one chunk, and queues its messages.
-    fn decode_chunk(
-        &self,
-        header: &mcap::records::ChunkHeader,
-        data: &[u8],
-        channels: &mut Channels,
-        out: &mut std::collections::VecDeque<(usize, u64, u64, Vec<u8>)>,
-    ) -> Result<(), RecordError> {
-        if header.uncompressed_size > MAX_CHUNK_BYTES {
-            return Err(self.corrupt(format!("a chunk declares {} bytes uncompressed", header.uncompressed_size)));
-        }
-        let size = header.uncompressed_size as usize;
-        let content = match header.compression.as_str() {
-            "zstd" => zstd::bulk::decompress(data, size).map_err(|e| self.corrupt(format!("a chunk does not decompress: {e}")))?,
-            "" => data.to_vec(),
-            other => return Err(self.corrupt(format!("a chunk uses compression `{other}`; sonopeen writes zstd"))),
-        };
-        if content.len() != size {
-            return Err(self.corrupt(format!("a chunk holds {} bytes, its header says {size}", content.len())));
-        }
-        if header.uncompressed_crc != 0 && crc32fast::hash(&content) != header.uncompressed_crc {
-            return Err(self.corrupt("a chunk fails its CRC check"));
-        }
-        for record in mcap::read::LinearReader::sans_magic(&content) {
-            let record = record.map_err(|e| self.corrupt(e))?;
-            channels.take(self, record, out)?;
-        }
-        Ok(())
+        });
+        rx.into_iter().flatten()
     }
 
     fn items(&self) -> impl Iterator<Item = Result<Item, RecordError>> + '_ {
@@ -259,7 +222,7 @@ impl Recording {
 
     /// Every collision record in time order, streamed block by block (bounded memory).
     pub fn collisions(&self) -> impl Iterator<Item = Result<CollisionRecord, RecordError>> + '_ {
-        self.blocks().flat_map(|b| {
+        self.block_payloads().flat_map(|b| {
             let records: Vec<Result<CollisionRecord, RecordError>> = match b {
                 Ok(data) => decode_block(&data).expect("checked").map(Ok).collect(),
                 Err(e) => vec![Err(e)],
@@ -270,6 +233,10 @@ impl Recording {
 
     /// The raw collision blocks in order (each the bytes of one message).
     pub fn blocks(&self) -> impl Iterator<Item = Result<Vec<u8>, RecordError>> + '_ {
+        self.block_payloads().map(|b| b.map(|b| b.to_vec()))
+    }
+
+    fn block_payloads(&self) -> impl Iterator<Item = Result<Payload, RecordError>> + '_ {
         self.items().filter_map(|i| match i {
             Ok(Item::Block(b)) => Some(Ok(b)),
             Ok(_) => None,
@@ -327,7 +294,7 @@ impl Recording {
                 channels.schemas.insert(schema.id, schema.name.clone());
             }
             channels.take(
-                self,
+                &self.path,
                 mcap::records::Record::Channel(mcap::records::Channel {
                     id: c.id,
                     schema_id: c.schema.as_ref().map_or(0, |s| s.id),
@@ -335,10 +302,11 @@ impl Recording {
                     message_encoding: c.message_encoding.clone(),
                     metadata: c.metadata.clone(),
                 }),
-                &mut Default::default(),
+                None,
+                &mut Vec::new(),
             )?;
         }
-        let mut pending = std::collections::VecDeque::new();
+        let mut pending: std::collections::VecDeque<Message> = std::collections::VecDeque::new();
         let mut tail = tail.into_iter();
         let iter = std::iter::from_fn(move || loop {
             if let Some((slot, _, _, data)) = pending.pop_front() {
@@ -355,7 +323,12 @@ impl Recording {
                 .map(|l| u64::from_le_bytes(l.try_into().expect("8 bytes")) as usize)
                 .and_then(|l| bytes.get(9..9usize.saturating_add(l)));
             let decoded = match body.map(|b| mcap::read::parse_record(bytes[0], b)) {
-                Some(Ok(mcap::records::Record::Chunk { header, data })) => self.decode_chunk(&header, &data, &mut channels, &mut pending),
+                Some(Ok(mcap::records::Record::Chunk { header, data })) => {
+                    let mut batch = Vec::new();
+                    let r = decode_chunk(&self.path, &header, &data, &mut channels, &mut batch);
+                    pending.extend(batch);
+                    r
+                }
                 _ => Err(self.corrupt("a chunk index does not point at a chunk")),
             };
             if let Err(e) = decoded {
@@ -366,7 +339,7 @@ impl Recording {
         Ok(Replayer::new(self, Box::new(iter)))
     }
 
-    fn decode_slot(&self, slot: usize, data: Vec<u8>) -> Result<Item, RecordError> {
+    fn decode_slot(&self, slot: usize, data: Payload) -> Result<Item, RecordError> {
         match slot {
             COLLISIONS => {
                 decode_block(&data).map_err(|e| self.corrupt(e))?.len();
@@ -511,6 +484,94 @@ impl Recording {
     }
 }
 
+/// The records of the data section, parsed in place from the memory map: an opcode, a
+/// u64 length and the body each (the mcap crate's linear reader would copy every byte
+/// through a buffer first).
+struct Records<'a> {
+    map: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Iterator for Records<'a> {
+    type Item = Result<mcap::records::Record<'a>, String>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let rest = self.map.get(self.at..)?;
+        if rest.len() < 9 {
+            // The end magic, or a cut-off record header.
+            return if rest == &mcap::MAGIC[..rest.len().min(8)] && rest.len() == 8 { None } else { Some(Err("the file ends inside a record".into())) };
+        }
+        let op = rest[0];
+        let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
+        let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else {
+            self.at = self.map.len();
+            return Some(Err(format!("a record of {len} bytes runs past the end of the file")));
+        };
+        self.at += 9 + body.len();
+        Some(mcap::read::parse_record(op, body).map_err(|e| e.to_string()))
+    }
+}
+
+/// One message: channel slot, log time, publish time, data.
+type Message = (usize, u64, u64, Payload);
+
+/// A message's bytes: a range of a shared decompressed chunk, so that reading copies nothing.
+#[derive(Clone, Debug)]
+pub(crate) struct Payload {
+    chunk: Arc<Vec<u8>>,
+    start: usize,
+    end: usize,
+}
+
+impl Payload {
+    fn owned(data: Vec<u8>) -> Payload {
+        let end = data.len();
+        Payload { chunk: Arc::new(data), start: 0, end }
+    }
+}
+
+impl std::ops::Deref for Payload {
+    type Target = [u8];
+    fn deref(&self) -> &[u8] {
+        &self.chunk[self.start..self.end]
+    }
+}
+
+fn corrupt_at(path: &Path, why: impl std::fmt::Display) -> RecordError {
+    RecordError::Corrupt { path: path.to_path_buf(), why: why.to_string() }
+}
+
+/// Decompresses and checks one chunk, and queues its messages.
+fn decode_chunk(
+    path: &Path,
+    header: &mcap::records::ChunkHeader,
+    data: &[u8],
+    channels: &mut Channels,
+    out: &mut Vec<Message>,
+) -> Result<(), RecordError> {
+    if header.uncompressed_size > MAX_CHUNK_BYTES {
+        return Err(corrupt_at(path, format!("a chunk declares {} bytes uncompressed", header.uncompressed_size)));
+    }
+    let size = header.uncompressed_size as usize;
+    let content = match header.compression.as_str() {
+        "zstd" => zstd::bulk::decompress(data, size).map_err(|e| corrupt_at(path, format!("a chunk does not decompress: {e}")))?,
+        "" => data.to_vec(),
+        other => return Err(corrupt_at(path, format!("a chunk uses compression `{other}`; sonopeen writes zstd"))),
+    };
+    if content.len() != size {
+        return Err(corrupt_at(path, format!("a chunk holds {} bytes, its header says {size}", content.len())));
+    }
+    if header.uncompressed_crc != 0 && crc32fast::hash(&content) != header.uncompressed_crc {
+        return Err(corrupt_at(path, "a chunk fails its CRC check"));
+    }
+    let content = Arc::new(content);
+    for record in mcap::read::LinearReader::sans_magic(&content) {
+        let record = record.map_err(|e| corrupt_at(path, e))?;
+        channels.take(path, record, Some(&content), out)?;
+    }
+    Ok(())
+}
+
 /// Largest uncompressed chunk accepted. The recorder writes 4 MiB chunks; a single
 /// keyframe of 10⁶ spheres is 64 MiB.
 const MAX_CHUNK_BYTES: u64 = 1 << 30;
@@ -524,12 +585,9 @@ struct Channels {
 
 impl Channels {
     /// Registers a schema or channel, or queues a message.
-    fn take(
-        &mut self,
-        rec: &Recording,
-        record: mcap::records::Record<'_>,
-        out: &mut std::collections::VecDeque<(usize, u64, u64, Vec<u8>)>,
-    ) -> Result<(), RecordError> {
+    /// `chunk` is the buffer the record was parsed from, if it came from a chunk: its
+    /// message then refers to it rather than being copied.
+    fn take(&mut self, path: &Path, record: mcap::records::Record<'_>, chunk: Option<&Arc<Vec<u8>>>, out: &mut Vec<Message>) -> Result<(), RecordError> {
         use mcap::records::Record;
         match record {
             Record::Schema { header, .. } => {
@@ -540,15 +598,15 @@ impl Channels {
                     COLLISIONS_TOPIC => COLLISIONS,
                     KEYFRAMES_TOPIC => KEYFRAMES,
                     STATS_TOPIC => STATS,
-                    other => return Err(rec.corrupt(format!("unknown channel `{other}`"))),
+                    other => return Err(corrupt_at(path, format!("unknown channel `{other}`"))),
                 };
                 let expected = [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA][slot];
                 match self.schemas.get(&c.schema_id) {
                     Some(name) if name == expected => {}
                     Some(name) => {
-                        return Err(rec.corrupt(format!("channel {} has schema `{name}`, this sonopeen reads `{expected}`", c.topic)))
+                        return Err(corrupt_at(path, format!("channel {} has schema `{name}`, this sonopeen reads `{expected}`", c.topic)))
                     }
-                    None => return Err(rec.corrupt(format!("channel {} names an unknown schema", c.topic))),
+                    None => return Err(corrupt_at(path, format!("channel {} names an unknown schema", c.topic))),
                 }
                 self.slots.insert(c.id, slot);
             }
@@ -556,8 +614,15 @@ impl Channels {
                 let slot = *self
                     .slots
                     .get(&header.channel_id)
-                    .ok_or_else(|| rec.corrupt(format!("a message on unknown channel {}", header.channel_id)))?;
-                out.push_back((slot, header.log_time, header.publish_time, data.into_owned()));
+                    .ok_or_else(|| corrupt_at(path, format!("a message on unknown channel {}", header.channel_id)))?;
+                let payload = match (chunk, &data) {
+                    (Some(chunk), std::borrow::Cow::Borrowed(slice)) => {
+                        let start = slice.as_ptr() as usize - chunk.as_ptr() as usize;
+                        Payload { chunk: chunk.clone(), start, end: start + slice.len() }
+                    }
+                    _ => Payload::owned(data.into_owned()),
+                };
+                out.push((slot, header.log_time, header.publish_time, payload));
             }
             _ => {}
         }
@@ -607,8 +672,9 @@ pub struct Replayer<'a> {
     items: Box<dyn Iterator<Item = Result<Item, RecordError>> + 'a>,
     states: Vec<LazyState>,
     started: bool,
-    /// Records of the current block not yet consumed.
-    pending: std::collections::VecDeque<CollisionRecord>,
+    /// The current block, and the offset of its next unread record.
+    block: Payload,
+    next: usize,
     g: f64,
     /// Radius of the circle sliding spheres run on.
     rw: f64,
@@ -625,7 +691,8 @@ impl<'a> Replayer<'a> {
             items,
             states: Vec::new(),
             started: false,
-            pending: Default::default(),
+            block: Payload::owned(Vec::new()),
+            next: 0,
             g: rec.config.gravity.g_m_s2,
             rw: rec.config.domain.centre_radius(rec.config.shot.diameter_m),
             plate: Plate::new(&rec.config.sonotrode),
@@ -665,12 +732,14 @@ impl<'a> Replayer<'a> {
 
     /// Fills `pending` with the next block; false at the end.
     fn refill(&mut self) -> Result<bool, RecordError> {
-        while self.pending.is_empty() {
+        while self.next >= self.block.len() {
             let Some(item) = self.items.next() else { return Ok(false) };
             match item? {
                 Item::Block(data) => {
                     if self.started {
-                        self.pending.extend(decode_block(&data).expect("checked"));
+                        // Checked by decode_block when the message was read: 8-byte count, then records.
+                        self.block = data;
+                        self.next = 8;
                     }
                 }
                 Item::Keyframe(k) => {
@@ -694,7 +763,8 @@ impl<'a> Replayer<'a> {
             if !self.refill()? {
                 break;
             }
-            if self.pending.front().is_some_and(|r| r.time_s > t) {
+            let time = f64::from_le_bytes(self.block[self.next..self.next + 8].try_into().expect("8 bytes"));
+            if time > t {
                 break;
             }
             self.next_event()?;
@@ -752,7 +822,8 @@ impl<'a> Replayer<'a> {
         if !self.refill()? {
             return Ok(None);
         }
-        let r = self.pending.pop_front().expect("refilled");
+        let r: CollisionRecord = bytemuck::pod_read_unaligned(&self.block[self.next..self.next + COLLISION_RECORD_LEN]);
+        self.next += COLLISION_RECORD_LEN;
         self.apply(r).map(Some)
     }
 }

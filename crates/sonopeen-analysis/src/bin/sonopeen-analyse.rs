@@ -58,7 +58,7 @@ enum Command {
         #[arg(long, default_value_t = 1.0)]
         dr_mm: f64,
         /// Time between state samples for profiles and maps, s.
-        #[arg(long, default_value_t = 1e-3)]
+        #[arg(long, default_value_t = 1e-2)]
         sample_dt: f64,
         /// Bin of the profiles and (r, z) maps, mm.
         #[arg(long, default_value_t = 1.5)]
@@ -78,6 +78,13 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+    },
+    /// Measure replay and analysis speed and peak memory on a recording.
+    Bench {
+        file: PathBuf,
+        /// Time between state samples for the full analysis, s.
+        #[arg(long, default_value_t = 1e-2)]
+        sample_dt: f64,
     },
     /// Export the impacts, collisions and samples tables of a recording.
     Tables {
@@ -162,6 +169,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        Command::Bench { file, sample_dt } => bench(&file, sample_dt),
         Command::Tables { file, out, window, sample_dt, format } => {
             let rec = Recording::open(&file)?;
             let w = window.window(&rec)?;
@@ -183,6 +191,52 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// Peak resident memory of this process so far, MiB (Linux).
+fn peak_rss_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok()))
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn bench(file: &Path, sample_dt: f64) -> anyhow::Result<()> {
+    use std::time::Instant;
+    let rec = Recording::open(file)?;
+    let events = rec.info()?.collisions;
+    println!("{}: {} collisions, {:.0} MB", file.display(), events, rec.file_bytes() as f64 / 1e6);
+    let t = Instant::now();
+    let n = rec.collisions().count();
+    let s = t.elapsed().as_secs_f64();
+    println!("  record scan          {:>8.3} s  {:>7.2} M records/s   peak RSS {:.0} MiB", s, n as f64 / s / 1e6, peak_rss_mib());
+    let t = Instant::now();
+    let mut m = 0u64;
+    for e in rec.replay() {
+        e?;
+        m += 1;
+    }
+    let s = t.elapsed().as_secs_f64();
+    println!("  replay (full states) {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB", s, m as f64 / s / 1e6, peak_rss_mib());
+    let w = Window::after_warmup(&rec);
+    let t = Instant::now();
+    let mut rows = 0usize;
+    let impacts = tables::impacts_chunked(&rec, w, |df| { rows += df.height(); Ok(()) }, |_| {})?;
+    let s = t.elapsed().as_secs_f64();
+    println!("  impacts table        {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB  ({impacts} impacts)", s, m as f64 / s / 1e6, peak_rss_mib());
+    let t = Instant::now();
+    let options = Options { sample_dt_s: sample_dt, ..Options::paper(w) };
+    let a = analyse(&rec, &options, |_, _| {})?;
+    let s = t.elapsed().as_secs_f64();
+    println!(
+        "  full analysis        {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB  (both passes, {} samples every {} s)",
+        s,
+        m as f64 / s / 1e6,
+        peak_rss_mib(),
+        a.z_profile.count.iter().sum::<f64>(),
+        sample_dt
+    );
+    Ok(())
 }
 
 fn main() -> ExitCode {
