@@ -156,6 +156,37 @@ enum Walls {
     Box { side: f64, inv_side: f64 },
 }
 
+/// What [`Simulation::emit`] reports, besides the spheres' states after the event.
+struct Impact {
+    kind: EventKind,
+    t: f64,
+    i: usize,
+    j: Option<usize>,
+    regularised: bool,
+    grazing: bool,
+    c: f64,
+    vi0: [f64; 3],
+    vj0: [f64; 3],
+    delta_v: [f64; 3],
+    wall_velocity: f64,
+}
+
+/// The wall rule, eqs (1)–(3) with tangential restitution: with n̂ the wall's normal
+/// (pointing into it), v_n the approach speed relative to the wall and v_t = v − (v·n̂) n̂
+/// the tangential velocity (the walls do not move tangentially),
+///
+/// v′ = v − (1 + c) v_n n̂ − (1 − c_T) v_t.
+#[inline]
+fn wall_rule(v: [f64; 3], n: [f64; 3], vn: f64, c: f64, ct: f64) -> [f64; 3] {
+    let vdn = dot(v, n);
+    let mut out = [0.0; 3];
+    for a in 0..3 {
+        let vt = v[a] - vdn * n[a];
+        out[a] = v[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
+    }
+    out
+}
+
 /// Consecutive events at one instant after which a run is declared stalled.
 const STALL_LIMIT: u32 = 1_000_000;
 
@@ -948,11 +979,7 @@ impl Simulation {
         let vn = dot(v0, n);
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
-        let mut v = [0.0; 3];
-        for a in 0..3 {
-            let vt = v0[a] - vn * n[a];
-            v[a] = v0[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
-        }
+        let mut v = wall_rule(v0, n, vn, c, ct);
         if self.capturable(v, n) {
             let vr = dot(v, n);
             v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
@@ -997,16 +1024,9 @@ impl Simulation {
         }
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(kind, vn, regularised);
-        // v' = v − (1 + c) v_n n̂ − (1 − c_T) v_t, with v_t = v − (v·n̂) n̂ the tangential part
-        // (the walls do not move tangentially). A sliding sphere stays on the side wall:
-        // these impulses change v_z and scale its tangential velocity only.
-        let vdn = dot(v0, n);
-        let mut v = [0.0; 3];
-        for a in 0..3 {
-            let vt = v0[a] - vdn * n[a];
-            v[a] = v0[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
-        }
-        self.p[i].v = v;
+        // A sliding sphere stays on the side wall: these impulses change v_z and scale its
+        // tangential velocity only.
+        self.p[i].v = wall_rule(v0, n, vn, c, ct);
         let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
         self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, true, sink);
     }
@@ -1028,27 +1048,33 @@ impl Simulation {
         sink: &mut S,
     ) {
         self.counters.grazing += 1;
-        let after_i = State { r: self.p[i].r, v: self.p[i].v };
-        let after_j = j.map_or(after_i, |j| State { r: self.p[j].r, v: self.p[j].v });
+        let event = Impact { kind, t, i, j, regularised: false, grazing: true, c: 1.0, vi0, vj0, delta_v: [0.0; 3], wall_velocity };
+        self.emit(event, predict, sink);
+    }
+
+    /// Reports an event to the sink with the spheres' states after it, then re-predicts.
+    fn emit<S: EventSink + ?Sized>(&mut self, e: Impact, predict: bool, sink: &mut S) {
+        let after_i = State { r: self.p[e.i].r, v: self.p[e.i].v };
+        let after_j = e.j.map_or(after_i, |j| State { r: self.p[j].r, v: self.p[j].v });
         sink.collision(&Collision {
-            time: t,
-            kind,
-            i: i as u32,
-            j: j.map_or(u32::MAX, |j| j as u32),
-            regularised: false,
-            grazing: true,
-            restitution: 1.0,
-            v_i_before: vi0,
-            v_j_before: vj0,
-            delta_v: [0.0; 3],
+            time: e.t,
+            kind: e.kind,
+            i: e.i as u32,
+            j: e.j.map_or(u32::MAX, |j| j as u32),
+            regularised: e.regularised,
+            grazing: e.grazing,
+            restitution: e.c,
+            v_i_before: e.vi0,
+            v_j_before: e.vj0,
+            delta_v: e.delta_v,
             after_i,
             after_j,
-            sliding: [self.sliding[i], j.is_some_and(|j| self.sliding[j])],
-            wall_velocity,
+            sliding: [self.sliding[e.i], e.j.is_some_and(|j| self.sliding[j])],
+            wall_velocity: e.wall_velocity,
         });
         if predict {
-            self.predict(i);
-            if let Some(j) = j {
+            self.predict(e.i);
+            if let Some(j) = e.j {
                 self.predict(j);
             }
         }
@@ -1080,39 +1106,12 @@ impl Simulation {
     ) {
         self.counters.collisions[kind as usize] += 1;
         self.counters.regularised += regularised as u64;
-        self.p[i].count = self.p[i].count.wrapping_add(1);
-        self.last[i] = t;
-        let after_i = State { r: self.p[i].r, v: self.p[i].v };
-        let after_j = match j {
-            Some(j) => {
-                self.p[j].count = self.p[j].count.wrapping_add(1);
-                self.last[j] = t;
-                State { r: self.p[j].r, v: self.p[j].v }
-            }
-            None => after_i,
-        };
-        sink.collision(&Collision {
-            time: t,
-            kind,
-            i: i as u32,
-            j: j.map_or(u32::MAX, |j| j as u32),
-            regularised,
-            grazing: false,
-            restitution: c,
-            v_i_before: vi0,
-            v_j_before: vj0,
-            delta_v,
-            after_i,
-            after_j,
-            sliding: [self.sliding[i], j.is_some_and(|j| self.sliding[j])],
-            wall_velocity,
-        });
-        if predict {
-            self.predict(i);
-            if let Some(j) = j {
-                self.predict(j);
-            }
+        for k in std::iter::once(i).chain(j) {
+            self.p[k].count = self.p[k].count.wrapping_add(1);
+            self.last[k] = t;
         }
+        let event = Impact { kind, t, i, j, regularised, grazing: false, c, vi0, vj0, delta_v, wall_velocity };
+        self.emit(event, predict, sink);
     }
 }
 

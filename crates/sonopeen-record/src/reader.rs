@@ -187,10 +187,22 @@ impl Recording {
             let mut channels = Channels::default();
             loop {
                 let mut batch = Vec::new();
+                let start = reader.at;
                 let step = match reader.next() {
                     None => break,
                     Some(Err(e)) => Err(corrupt(e)),
-                    Some(Ok(mcap::records::Record::Chunk { header, data })) => decode_chunk(&path, &header, &data, &mut channels, &mut batch),
+                    Some(Ok(mcap::records::Record::Chunk { header, data })) => {
+                        let r = decode_chunk(&path, &header, &data, &mut channels, &mut batch);
+                        // The compressed chunk has been read: give its pages back, so that a
+                        // recording larger than memory streams through in bounded memory.
+                        // SAFETY: the map is read-only and file-backed, and nothing refers
+                        // into this range any more (messages own decompressed copies); pages
+                        // touched again are read back from the file unchanged.
+                        unsafe {
+                            let _ = map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, reader.at - start);
+                        }
+                        r
+                    }
                     Some(Ok(mcap::records::Record::DataEnd(_))) => break,
                     Some(Ok(other)) => channels.take(&path, other, None, &mut batch),
                 };
@@ -327,6 +339,11 @@ impl Recording {
                     let mut batch = Vec::new();
                     let r = decode_chunk(&self.path, &header, &data, &mut channels, &mut batch);
                     pending.extend(batch);
+                    // Give the chunk's pages back, as the linear reader does.
+                    // SAFETY: read-only file-backed map; nothing refers into this range now.
+                    unsafe {
+                        let _ = self.map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, from, len.min(self.map.len() - from));
+                    }
                     r
                 }
                 _ => Err(self.corrupt("a chunk index does not point at a chunk")),
