@@ -521,6 +521,10 @@ pub struct Headline {
     pub density_below_z0_per_mm3: f64,
     pub packing_above_z0: f64,
     pub packing_below_z0: f64,
+    /// Mean vertical velocity of the spheres near the side wall (r > R0) and near the axis
+    /// (r < 10 mm), m/s: up at the wall and down at the axis is the convection roll of Fig 8.
+    pub vz_mean_near_wall_m_s: f64,
+    pub vz_mean_near_axis_m_s: f64,
 }
 
 impl Analysis {
@@ -547,7 +551,23 @@ impl Analysis {
         let frames = g.frames.max(1.0);
         let (na, nb) = (above / (frames * v_above) * 1e-9, below / (frames * v_below) * 1e-9);
         let sphere_mm3 = std::f64::consts::PI * (1e3 * self.sigma_m).powi(3) / 6.0;
+        let f = &self.rz_field;
+        let nr = f.r_edges_m.len() - 1;
+        let region_vz = |inside: &dyn Fn(f64) -> bool| {
+            let (mut sum, mut n) = (0.0, 0.0);
+            for c in 0..f.count.len() {
+                let r = 0.5 * (f.r_edges_m[c % nr] + f.r_edges_m[c % nr + 1]);
+                if inside(r) {
+                    sum += f.sum_vz[c];
+                    n += f.count[c];
+                }
+            }
+            sum / n
+        };
+        let r0 = self.options.r0_m;
         Headline {
+            vz_mean_near_wall_m_s: region_vz(&|r| r > r0),
+            vz_mean_near_axis_m_s: region_vz(&|r| r < 0.010),
             window_s: [self.options.window.from, self.options.window.to],
             impacts: self.impacts,
             n_cover_centre: c,

@@ -50,7 +50,7 @@ fn both(stem: &Path, draw: impl Fn(&DrawingArea<BitMapBackend, Shift>) -> Result
 
 /// Series colours.
 fn palette(k: usize) -> RGBColor {
-    const C: [RGBColor; 8] = [
+    const C: [RGBColor; 10] = [
         RGBColor(0, 114, 178),
         RGBColor(213, 94, 0),
         RGBColor(0, 158, 115),
@@ -58,7 +58,9 @@ fn palette(k: usize) -> RGBColor {
         RGBColor(230, 159, 0),
         RGBColor(86, 180, 233),
         RGBColor(0, 0, 0),
-        RGBColor(240, 228, 66),
+        RGBColor(153, 153, 51),
+        RGBColor(136, 34, 85),
+        RGBColor(120, 120, 120),
     ];
     C[k % C.len()]
 }
@@ -85,6 +87,8 @@ pub struct Series {
     pub y: Vec<f64>,
     pub err: Option<Vec<f64>>,
     pub dashed: bool,
+    /// Palette index (defaults to the series' position).
+    pub colour: Option<usize>,
 }
 
 fn lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x_desc: &str, y_desc: &str, series: &[Series], y_from_zero: bool) -> Result<()> {
@@ -103,7 +107,7 @@ fn lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x_desc:
         .map_err(err)?;
     chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
     for (k, s) in series.iter().enumerate() {
-        let colour = palette(k);
+        let colour = palette(s.colour.unwrap_or(k));
         let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).filter(|p| p.1.is_finite()).collect();
         let style = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
         let drawn = if s.dashed {
@@ -136,10 +140,18 @@ pub fn line_chart(stem: &Path, title: &str, x_desc: &str, y_desc: &str, series: 
 
 /// N(R) of several recordings (Figs 3, 5, 7): impacts mm⁻² s⁻¹ against R, with Poisson error
 /// bars; `dashed` series for the sonotrode.
-pub fn radial_frequency(stem: &Path, title: &str, curves: &[(String, &RadialFrequency, bool)]) -> Result<Vec<PathBuf>> {
+/// Each curve: label, data, dashed, palette index (a run keeps its colour on both walls).
+pub fn radial_frequency(stem: &Path, title: &str, curves: &[(String, &RadialFrequency, bool, usize)]) -> Result<Vec<PathBuf>> {
     let series: Vec<Series> = curves
         .iter()
-        .map(|(label, nr, dashed)| Series { label: label.clone(), x: nr.centres_mm(), y: nr.n_per_mm2_s.clone(), err: Some(nr.error_per_mm2_s.clone()), dashed: *dashed })
+        .map(|(label, nr, dashed, colour)| Series {
+            label: label.clone(),
+            x: nr.centres_mm(),
+            y: nr.n_per_mm2_s.clone(),
+            err: Some(nr.error_per_mm2_s.clone()),
+            dashed: *dashed,
+            colour: Some(*colour),
+        })
         .collect();
     line_chart(stem, title, "R (mm)", "N (impacts mm⁻² s⁻¹)", &series, true)
 }
@@ -148,7 +160,7 @@ pub fn radial_frequency(stem: &Path, title: &str, curves: &[(String, &RadialFreq
 pub fn distributions(stem: &Path, title: &str, x_desc: &str, curves: &[(String, &Distribution)]) -> Result<Vec<PathBuf>> {
     let series: Vec<Series> = curves
         .iter()
-        .map(|(label, d)| Series { label: label.clone(), x: d.centres(), y: d.density.clone(), err: None, dashed: false })
+        .map(|(label, d)| Series { label: label.clone(), x: d.centres(), y: d.density.clone(), err: None, dashed: false, colour: None })
         .collect();
     line_chart(stem, title, x_desc, "probability density", &series, true)
 }

@@ -80,8 +80,8 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
     let span = format!("{label}, t = {:.2}–{:.2} s", w.from, w.to);
     fig(
         figures::radial_frequency(&p("nr"), &format!("Surface impact frequency ({span})"), &[
-            ("cover".into(), &a.nr_cover, false),
-            ("sonotrode".into(), &a.nr_sonotrode, true),
+            ("cover".into(), &a.nr_cover, false, 0),
+            ("sonotrode".into(), &a.nr_sonotrode, true, 0),
         ]),
         &mut files,
         "N(R)",
@@ -104,17 +104,17 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
     let area_ratio = ((a.radius_m - 0.5 * a.sigma_m) / a.radius_m).powi(2);
     let density: Vec<f64> = zg.density().iter().map(|d| d * 1e-9 * area_ratio).collect();
     fig(
-        figures::line_chart(&p("density_z"), &format!("Number density along z ({label})"), "z (mm)", "n (spheres mm⁻³)", &[Series { label: "n(z)".into(), x: z_mm.clone(), y: density.clone(), err: None, dashed: false }], true),
+        figures::line_chart(&p("density_z"), &format!("Number density along z ({label})"), "z (mm)", "n (spheres mm⁻³)", &[Series { label: "n(z)".into(), x: z_mm.clone(), y: density.clone(), err: None, dashed: false, colour: None }], true),
         &mut files,
         "density profile",
     )?;
     fig(
-        figures::line_chart(&p("packing_z"), &format!("Packing fraction along z ({label})"), "z (mm)", "packing fraction", &[Series { label: "φ(z)".into(), x: z_mm.clone(), y: density.iter().map(|n| n * sphere_mm3).collect(), err: None, dashed: false }], true),
+        figures::line_chart(&p("packing_z"), &format!("Packing fraction along z ({label})"), "z (mm)", "packing fraction", &[Series { label: "φ(z)".into(), x: z_mm.clone(), y: density.iter().map(|n| n * sphere_mm3).collect(), err: None, dashed: false, colour: None }], true),
         &mut files,
         "packing profile",
     )?;
     fig(
-        figures::line_chart(&p("temperature_z"), &format!("Granular temperature along z ({label})"), "z (mm)", "T = ⟨|v − ⟨v⟩|²⟩/3 (m² s⁻²)", &[Series { label: "T(z)".into(), x: z_mm, y: zg.temperature(), err: None, dashed: false }], true),
+        figures::line_chart(&p("temperature_z"), &format!("Granular temperature along z ({label})"), "z (mm)", "T = ⟨|v − ⟨v⟩|²⟩/3 (m² s⁻²)", &[Series { label: "T(z)".into(), x: z_mm, y: zg.temperature(), err: None, dashed: false, colour: None }], true),
         &mut files,
         "temperature profile",
     )?;
@@ -147,12 +147,12 @@ pub fn write_overlay(runs: &[(String, &Analysis)], dir: &Path, varying: &str) ->
     std::fs::create_dir_all(dir).map_err(|e| AnalysisError::Write { path: dir.into(), why: e.to_string() })?;
     let mut files = Vec::new();
     let p = |name: &str| dir.join(name);
-    let cover: Vec<(String, &RadialFrequency, bool)> = runs.iter().map(|(l, a)| (l.clone(), &a.nr_cover, false)).collect();
+    let cover: Vec<(String, &RadialFrequency, bool, usize)> = runs.iter().enumerate().map(|(k, (l, a))| (l.clone(), &a.nr_cover, false, k)).collect();
     fig(figures::radial_frequency(&p("overlay_nr_cover"), &format!("N(R) on the cover, varying {varying}"), &cover), &mut files, "N(R) overlay")?;
-    let mut both: Vec<(String, &RadialFrequency, bool)> = Vec::new();
-    for (l, a) in runs {
-        both.push((format!("{l}, cover"), &a.nr_cover, false));
-        both.push((format!("{l}, sonotrode"), &a.nr_sonotrode, true));
+    let mut both: Vec<(String, &RadialFrequency, bool, usize)> = Vec::new();
+    for (k, (l, a)) in runs.iter().enumerate() {
+        both.push((format!("{l}, cover"), &a.nr_cover, false, k));
+        both.push((format!("{l}, sonotrode"), &a.nr_sonotrode, true, k));
     }
     fig(figures::radial_frequency(&p("overlay_nr_cover_sonotrode"), &format!("N(R), cover (solid) and sonotrode (dashed), varying {varying}"), &both), &mut files, "N(R) cover/sonotrode")?;
     let angles: Vec<(String, &Distribution)> = runs.iter().map(|(l, a)| (l.clone(), &a.angle_cover)).collect();

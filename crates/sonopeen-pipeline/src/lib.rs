@@ -1,0 +1,448 @@
+//! # sonopeen-pipeline
+//!
+//! Declarative pipelines: runs, sweeps, analyses and a report, in one TOML file with no code
+//! (`pipelines/<name>/pipeline.toml`). The runner
+//!
+//! - records every run whose configuration hash (with the software version) is not recorded
+//!   yet, several at once over the cores it is given;
+//! - analyses every group of runs whose inputs and options changed, and draws its figures;
+//! - writes `REPORT.md`: the figures with their captions, and every number the pipeline
+//!   compares with the paper, beside ours;
+//! - leaves every intermediate file in `<pipeline>/out/`.
+//!
+//! Each stage is also a plain command (`sonopeen run …`, `sonopeen-analyse report …`):
+//! `sonopeen-pipeline plan` prints them, so any workflow engine can drive the same stages.
+
+use anyhow::{bail, Context};
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use sonopeen_analysis::{analyse, report, Analysis, Options, Window};
+use sonopeen_record::{session, RecorderOptions, Recording};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// A pipeline file.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipeline {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    /// Overrides applied to every run, before its own.
+    #[serde(default)]
+    pub set: Vec<String>,
+    #[serde(default)]
+    pub runs: Vec<RunSpec>,
+    #[serde(default)]
+    pub sweeps: Vec<Sweep>,
+    #[serde(default)]
+    pub analyses: Vec<AnalysisSpec>,
+    #[serde(default)]
+    pub report: Option<ReportSpec>,
+}
+
+/// One simulation: a preset plus overrides.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunSpec {
+    pub name: String,
+    pub preset: String,
+    #[serde(default)]
+    pub set: Vec<String>,
+}
+
+/// Runs that differ in one configuration key, over a list or a range of values.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sweep {
+    pub name: String,
+    pub preset: String,
+    pub key: String,
+    #[serde(default)]
+    pub values: Vec<toml::Value>,
+    /// Instead of `values`: from, to (inclusive) and step.
+    #[serde(default)]
+    pub range: Option<[f64; 3]>,
+    #[serde(default)]
+    pub set: Vec<String>,
+    /// Per value, a preset to use instead (same length as `values`), e.g. one per N.
+    #[serde(default)]
+    pub presets: Vec<String>,
+}
+
+/// An analysis of a group of runs (named runs or sweeps), overlaid in its figures.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AnalysisSpec {
+    pub name: String,
+    pub runs: Vec<String>,
+    /// Configuration key that labels the overlays.
+    #[serde(default)]
+    pub label_key: Option<String>,
+    #[serde(default = "default_dr")]
+    pub dr_mm: f64,
+    #[serde(default = "default_sample")]
+    pub sample_dt_s: f64,
+}
+
+fn default_dr() -> f64 {
+    1.0
+}
+
+fn default_sample() -> f64 {
+    0.01
+}
+
+/// What `REPORT.md` holds.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReportSpec {
+    pub title: String,
+    #[serde(default)]
+    pub intro: String,
+    #[serde(default)]
+    pub figures: Vec<FigureSpec>,
+    #[serde(default)]
+    pub compare: Vec<Compare>,
+    #[serde(default)]
+    pub discussion: String,
+}
+
+/// A figure of an analysis, with the paper's caption.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FigureSpec {
+    pub analysis: String,
+    /// File of the analysis output, e.g. `overlay_nr_cover.png` or `cw-0.6/impact_map.png`.
+    pub file: String,
+    pub caption: String,
+}
+
+/// A number the paper states, and where ours comes from: a headline field of one run of an
+/// analysis.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Compare {
+    pub quantity: String,
+    pub paper: f64,
+    pub analysis: String,
+    pub run: String,
+    pub field: String,
+    #[serde(default)]
+    pub unit: String,
+    /// What the paper says, when it is a statement rather than a number.
+    #[serde(default)]
+    pub note: String,
+}
+
+/// A run, resolved: its name, configuration and the file it records to.
+#[derive(Clone, Debug)]
+pub struct Job {
+    pub name: String,
+    pub preset: String,
+    pub set: Vec<String>,
+    pub config: sonopeen_engine::Config,
+    pub hash: String,
+    pub file: PathBuf,
+}
+
+pub fn software_version() -> String {
+    format!("sonopeen {}", env!("CARGO_PKG_VERSION"))
+}
+
+fn sha(parts: &[&str]) -> String {
+    let mut h = Sha256::new();
+    for p in parts {
+        h.update(p.as_bytes());
+        h.update([0u8]);
+    }
+    h.finalize().iter().take(6).map(|b| format!("{b:02x}")).collect()
+}
+
+fn value_text(v: &toml::Value) -> String {
+    match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+impl Pipeline {
+    /// Reads `<dir>/pipeline.toml`.
+    pub fn load(dir: &Path) -> anyhow::Result<Pipeline> {
+        let path = dir.join("pipeline.toml");
+        let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+        toml::from_str(&text).with_context(|| format!("{} is not a valid pipeline", path.display()))
+    }
+
+    /// Every run, sweeps expanded, with its resolved configuration and cache file.
+    pub fn jobs(&self, dir: &Path) -> anyhow::Result<Vec<Job>> {
+        let mut specs: Vec<RunSpec> = self.runs.clone();
+        for s in &self.sweeps {
+            let values: Vec<String> = match (&s.range, s.values.is_empty()) {
+                (Some([from, to, step]), true) => {
+                    if !(*step > 0.0) {
+                        bail!("sweep `{}`: range step must be > 0", s.name);
+                    }
+                    let n = ((to - from) / step + 1e-9).floor() as usize;
+                    (0..=n).map(|k| format!("{}", from + k as f64 * step)).collect()
+                }
+                (None, false) => s.values.iter().map(value_text).collect(),
+                _ => bail!("sweep `{}` needs exactly one of `values` and `range`", s.name),
+            };
+            if !s.presets.is_empty() && s.presets.len() != values.len() {
+                bail!("sweep `{}`: `presets` must list one preset per value", s.name);
+            }
+            let short = s.key.rsplit('.').next().unwrap_or(&s.key);
+            for (k, v) in values.iter().enumerate() {
+                let mut set = s.set.clone();
+                set.push(format!("{}={v}", s.key));
+                let preset = s.presets.get(k).cloned().unwrap_or_else(|| s.preset.clone());
+                specs.push(RunSpec { name: format!("{}-{short}-{v}", s.name), preset, set });
+            }
+        }
+        let version = software_version();
+        let mut jobs = Vec::new();
+        for r in specs {
+            let mut set = self.set.clone();
+            set.extend(r.set.iter().cloned());
+            let config = sonopeen_config::load(sonopeen_config::Source::Preset(&r.preset), &set)
+                .with_context(|| format!("run `{}`", r.name))?;
+            let toml = sonopeen_config::to_toml(&config);
+            let hash = sha(&[&toml, &version]);
+            let file = dir.join("out").join("runs").join(format!("{}-{hash}.mcap", r.name));
+            jobs.push(Job { name: r.name, preset: r.preset, set, config, hash, file });
+        }
+        let mut names: Vec<&str> = jobs.iter().map(|j| j.name.as_str()).collect();
+        names.sort();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            bail!("two runs are named `{}`", w[0]);
+        }
+        Ok(jobs)
+    }
+
+    /// The runs an analysis takes, by run or sweep name.
+    pub fn inputs<'a>(&self, a: &AnalysisSpec, jobs: &'a [Job]) -> anyhow::Result<Vec<&'a Job>> {
+        let mut out = Vec::new();
+        for name in &a.runs {
+            let before = out.len();
+            out.extend(jobs.iter().filter(|j| j.name == *name || j.name.starts_with(&format!("{name}-"))));
+            if out.len() == before {
+                bail!("analysis `{}` names `{name}`, which is no run or sweep", a.name);
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// Whether a recording is there and complete for its configuration.
+fn cached(job: &Job) -> bool {
+    let Ok(rec) = Recording::open(&job.file) else { return false };
+    let end = job.config.run.warmup_s + job.config.run.duration_s;
+    rec.is_complete() && rec.keyframes().filter_map(Result::ok).last().is_some_and(|k| k.time >= end)
+}
+
+/// Progress reports of [`run`].
+pub trait Progress: Sync {
+    fn message(&self, text: &str);
+}
+
+/// Records what is missing, `jobs` at a time.
+pub fn record_all(jobs: &[Job], parallel: usize, progress: &dyn Progress) -> anyhow::Result<usize> {
+    let todo: Vec<&Job> = jobs.iter().filter(|j| !cached(j)).collect();
+    for j in jobs.iter().filter(|j| !todo.iter().any(|t| t.name == j.name)) {
+        progress.message(&format!("run {}: cached ({})", j.name, j.file.display()));
+    }
+    let next = AtomicUsize::new(0);
+    let errors = Mutex::new(Vec::new());
+    std::thread::scope(|s| {
+        for _ in 0..parallel.max(1).min(todo.len().max(1)) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(job) = todo.get(k) else { return };
+                progress.message(&format!("run {}: recording {} ({} s simulated)", job.name, job.file.display(), job.config.run.warmup_s + job.config.run.duration_s));
+                let started = std::time::Instant::now();
+                let result = (|| -> anyhow::Result<()> {
+                    std::fs::create_dir_all(job.file.parent().expect("in out/runs"))?;
+                    let tmp = job.file.with_extension("mcap.partial");
+                    session::record(&job.config, &tmp, &RecorderOptions::default(), 1.0, &mut ())?;
+                    std::fs::rename(&tmp, &job.file)?;
+                    Ok(())
+                })();
+                match result {
+                    Ok(()) => progress.message(&format!("run {}: done in {:.1} s", job.name, started.elapsed().as_secs_f64())),
+                    Err(e) => errors.lock().expect("no panic holds it").push(format!("run {}: {e:#}", job.name)),
+                }
+            });
+        }
+    });
+    let errors = errors.into_inner().expect("threads joined");
+    if !errors.is_empty() {
+        bail!("{}", errors.join("\n"));
+    }
+    Ok(todo.len())
+}
+
+/// Label of a run in overlays: `key = value` of its configuration, or its name.
+fn label(job: &Job, key: Option<&str>) -> String {
+    let Some(key) = key else { return job.name.clone() };
+    let mut node = toml::Value::Table(toml::from_str(&sonopeen_config::to_toml(&job.config)).expect("own output"));
+    for part in key.split('.') {
+        match node.get(part) {
+            Some(v) => node = v.clone(),
+            None => return job.name.clone(),
+        }
+    }
+    format!("{} = {}", key.rsplit('.').next().unwrap_or(key), value_text(&node))
+}
+
+/// Analyses one group, unless its inputs and options are unchanged since last time.
+pub fn analyse_all(p: &Pipeline, dir: &Path, jobs: &[Job], progress: &dyn Progress) -> anyhow::Result<BTreeMap<String, Vec<(String, Analysis)>>> {
+    let mut out = BTreeMap::new();
+    for a in &p.analyses {
+        let inputs = p.inputs(a, jobs)?;
+        let target = dir.join("out").join("analyses").join(&a.name);
+        let key = sha(&[&inputs.iter().map(|j| j.hash.as_str()).collect::<Vec<_>>().join(","), &format!("{a:?}"), &software_version()]);
+        let stamp = target.join(".inputs");
+        let fresh = std::fs::read_to_string(&stamp).is_ok_and(|s| s.trim() == key);
+        let mut results = Vec::new();
+        for job in &inputs {
+            let rec = Recording::open(&job.file).with_context(|| format!("analysis {}", a.name))?;
+            let mut options = Options::paper(Window::after_warmup(&rec));
+            options.dr_m = 1e-3 * a.dr_mm;
+            options.sample_dt_s = a.sample_dt_s;
+            if fresh {
+                // Cached: only the headline numbers are needed, re-read from disk.
+                continue;
+            }
+            progress.message(&format!("analysis {}: {}", a.name, job.name));
+            let analysis = analyse(&rec, &options, |_, _| {})?;
+            let l = label(job, a.label_key.as_deref());
+            report::write_one(&analysis, &l, &target.join(&job.name))?;
+            results.push((job.name.clone(), analysis));
+        }
+        if fresh {
+            progress.message(&format!("analysis {}: cached ({})", a.name, target.display()));
+        } else {
+            let runs: Vec<(String, &Analysis)> = results.iter().zip(&inputs).map(|((_, an), j)| (label(j, a.label_key.as_deref()), an)).collect();
+            report::write_overlay(&runs, &target, a.label_key.as_deref().unwrap_or("run"))?;
+            std::fs::write(&stamp, &key)?;
+        }
+        out.insert(a.name.clone(), results);
+    }
+    Ok(out)
+}
+
+/// N(R) on the cover of one run of an analysis, from its `nr_cover.csv`: (r centre, N).
+fn nr_curve(dir: &Path, analysis: &str, run: &str) -> anyhow::Result<Vec<(f64, f64)>> {
+    let path = dir.join("out").join("analyses").join(analysis).join(run).join("nr_cover.csv");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+        if f.len() >= 4 {
+            out.push((0.5 * (f[0] + f[1]), f[3]));
+        }
+    }
+    Ok(out)
+}
+
+/// A headline field of one run of an analysis, from its `summary.json`; or, for the field
+/// `crossover_radius_mm` and a run `a|b`, the radius beyond which N_a(R) stays above N_b(R).
+fn headline(dir: &Path, analysis: &str, run: &str, field: &str) -> anyhow::Result<f64> {
+    if field == "crossover_radius_mm" {
+        let (a, b) = run.split_once('|').context("a crossover compares two runs: `a|b`")?;
+        let (ca, cb) = (nr_curve(dir, analysis, a)?, nr_curve(dir, analysis, b)?);
+        let mut cross = f64::NAN;
+        for k in (1..ca.len().min(cb.len())).rev() {
+            if ca[k].1 > cb[k].1 && ca[k - 1].1 <= cb[k - 1].1 {
+                // Linear interpolation of the sign change of N_a − N_b.
+                let (d0, d1) = (ca[k - 1].1 - cb[k - 1].1, ca[k].1 - cb[k].1);
+                cross = ca[k - 1].0 + (ca[k].0 - ca[k - 1].0) * (-d0) / (d1 - d0);
+                break;
+            }
+        }
+        return Ok(cross);
+    }
+    let path = dir.join("out").join("analyses").join(analysis).join(run).join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)?;
+    v["headline"][field].as_f64().with_context(|| format!("{} has no headline field `{field}`", path.display()))
+}
+
+/// A number to three significant digits.
+fn significant(x: f64) -> String {
+    if !x.is_finite() {
+        return "–".into();
+    }
+    if x == 0.0 {
+        return "0".into();
+    }
+    let decimals = (2 - x.abs().log10().floor() as i32).max(0) as usize;
+    format!("{x:.decimals$}")
+}
+
+/// Writes `REPORT.md` and copies its figures beside it.
+pub fn write_report(p: &Pipeline, dir: &Path, jobs: &[Job], wall_s: f64) -> anyhow::Result<Option<PathBuf>> {
+    let Some(r) = &p.report else { return Ok(None) };
+    let mut md = format!("# {}\n\n{}\n\n", r.title, r.intro.trim());
+    md.push_str(&format!("Generated by `sonopeen-pipeline run {}` ({}), {} runs, {:.0} s of wall time for the stages that were not cached.\n\n", dir.display(), software_version(), jobs.len(), wall_s));
+    md.push_str("| run | preset | overrides | simulated (s) |\n| --- | --- | --- | --- |\n");
+    for j in jobs {
+        md.push_str(&format!("| {} | `{}` | {} | {} + {} warm-up |\n", j.name, j.preset, j.set.iter().map(|s| format!("`{s}`")).collect::<Vec<_>>().join(" "), j.config.run.duration_s, j.config.run.warmup_s));
+    }
+    if !r.compare.is_empty() {
+        md.push_str("\n## The paper's numbers beside ours\n\n| quantity | paper | sonopeen | difference |\n| --- | --- | --- | --- |\n");
+        for c in &r.compare {
+            let ours = headline(dir, &c.analysis, &c.run, &c.field)?;
+            let paper = if c.note.is_empty() { format!("{} {}", c.paper, c.unit).trim().to_string() } else { c.note.clone() };
+            let diff = if !c.note.is_empty() {
+                String::from("see text")
+            } else if c.paper != 0.0 {
+                format!("{:+.0} %", 100.0 * (ours / c.paper - 1.0))
+            } else {
+                format!("{:+.3}", ours - c.paper)
+            };
+            let ours = format!("{} {}", significant(ours), c.unit);
+            md.push_str(&format!("| {} | {} | {} | {} |\n", c.quantity, paper, ours.trim(), diff));
+        }
+    }
+    let figs = dir.join("figures");
+    if !r.figures.is_empty() {
+        std::fs::create_dir_all(&figs)?;
+        md.push_str("\n## Figures\n\n");
+    }
+    for f in &r.figures {
+        let src = dir.join("out").join("analyses").join(&f.analysis).join(&f.file);
+        let name = format!("{}-{}", f.analysis, f.file.replace('/', "-"));
+        std::fs::copy(&src, figs.join(&name)).with_context(|| format!("cannot copy {}", src.display()))?;
+        md.push_str(&format!("![{}](figures/{name})\n\n*{}*\n\n", f.caption.replace('\n', " "), f.caption.trim()));
+    }
+    if !r.discussion.trim().is_empty() {
+        md.push_str(&format!("## Where we agree and where we do not\n\n{}\n", r.discussion.trim()));
+    }
+    let path = dir.join("REPORT.md");
+    std::fs::write(&path, md)?;
+    Ok(Some(path))
+}
+
+/// The stages as plain shell commands.
+pub fn plan(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<String> {
+    let mut s = String::from("set -e\n");
+    for j in jobs {
+        let sets: String = j.set.iter().map(|x| format!(" --set '{x}'")).collect();
+        s.push_str(&format!("[ -f '{}' ] || sonopeen run --preset {}{sets} --quiet --out '{}'\n", j.file.display(), j.preset, j.file.display()));
+    }
+    for a in &p.analyses {
+        let files: String = p.inputs(a, jobs)?.iter().map(|j| format!(" '{}'", j.file.display())).collect();
+        let label = a.label_key.as_ref().map(|k| format!(" --label-key {k}")).unwrap_or_default();
+        s.push_str(&format!(
+            "sonopeen-analyse report{files}{label} --dr-mm {} --sample-dt {} --quiet --out '{}'\n",
+            a.dr_mm,
+            a.sample_dt_s,
+            dir.join("out").join("analyses").join(&a.name).display()
+        ));
+    }
+    Ok(s)
+}

@@ -1,0 +1,78 @@
+//! `sonopeen-pipeline`: run a declarative pipeline (see the crate documentation).
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use sonopeen_pipeline::{analyse_all, plan, record_all, write_report, Pipeline, Progress};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sonopeen-pipeline", version, about = "Record, analyse and report a declarative sonopeen pipeline")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Record what is missing, analyse what changed, write REPORT.md.
+    Run {
+        /// The pipeline's folder (holding pipeline.toml).
+        dir: PathBuf,
+        /// Simulations at once (default: the cores available).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+    /// Print the stages as plain commands, for another workflow engine.
+    Plan { dir: PathBuf },
+}
+
+struct Bar(ProgressBar);
+
+impl Progress for Bar {
+    fn message(&self, text: &str) {
+        self.0.println(text);
+        self.0.set_message(text.to_string());
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run { dir, jobs } => {
+            let started = std::time::Instant::now();
+            let p = Pipeline::load(&dir)?;
+            let list = p.jobs(&dir)?;
+            let parallel = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+            let bar = ProgressBar::new_spinner();
+            bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}").expect("static template"));
+            bar.enable_steady_tick(std::time::Duration::from_millis(200));
+            let progress = Bar(bar);
+            progress.message(&format!("pipeline {}: {} runs, {} analyses, {parallel} at once", p.name, list.len(), p.analyses.len()));
+            let recorded = record_all(&list, parallel, &progress)?;
+            analyse_all(&p, &dir, &list, &progress)?;
+            let wall = started.elapsed().as_secs_f64();
+            if let Some(path) = write_report(&p, &dir, &list, wall)? {
+                progress.message(&format!("report: {}", path.display()));
+            }
+            progress.0.finish_and_clear();
+            println!("pipeline {}: {} runs ({recorded} recorded now), outputs in {}, {:.1} s", p.name, list.len(), dir.join("out").display(), wall);
+            Ok(())
+        }
+        Command::Plan { dir } => {
+            let p = Pipeline::load(&dir)?;
+            let list = p.jobs(&dir)?;
+            print!("{}", plan(&p, &dir, &list)?);
+            Ok(())
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

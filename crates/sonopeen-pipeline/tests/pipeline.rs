@@ -1,0 +1,109 @@
+//! Pipelines: sweeps expand, runs are cached by configuration hash, the plan is plain
+//! commands, bad pipelines are clear errors.
+
+use sonopeen_pipeline::{analyse_all, plan, record_all, write_report, Pipeline, Progress};
+use std::path::PathBuf;
+
+struct Quiet;
+impl Progress for Quiet {
+    fn message(&self, _: &str) {}
+}
+
+fn dir(name: &str, toml: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("sonopeen-pipeline-tests-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("pipeline.toml"), toml).unwrap();
+    d
+}
+
+const TINY: &str = r#"
+name = "tiny"
+set = ["run.warmup_s=0.1", "run.duration_s=0.2"]
+
+[[sweeps]]
+name = "cw"
+preset = "sec3.1-cw0.60"
+key = "restitution.side_wall.c"
+values = [1.0, 0.2]
+
+[[sweeps]]
+name = "h"
+preset = "table1-n50"
+key = "domain.height_m"
+range = [0.03, 0.04, 0.01]
+
+[[analyses]]
+name = "walls"
+runs = ["cw"]
+label_key = "restitution.side_wall.c"
+
+[report]
+title = "tiny"
+
+[[report.figures]]
+analysis = "walls"
+file = "overlay_nr_cover.png"
+caption = "N(R)"
+
+[[report.compare]]
+quantity = "N at the centre"
+paper = 0.25
+analysis = "walls"
+run = "cw-c-0.2"
+field = "n_cover_centre"
+"#;
+
+#[test]
+fn sweeps_expand_and_runs_are_cached_by_configuration_hash() {
+    let d = dir("cache", TINY);
+    let p = Pipeline::load(&d).unwrap();
+    let jobs = p.jobs(&d).unwrap();
+    let names: Vec<&str> = jobs.iter().map(|j| j.name.as_str()).collect();
+    assert_eq!(names, ["cw-c-1.0", "cw-c-0.2", "h-height_m-0.03", "h-height_m-0.04"]);
+    assert_eq!(jobs[1].config.restitution.side_wall.normal(0.0), 0.2);
+    assert!(jobs[0].hash != jobs[1].hash, "different configurations hash differently");
+    assert_eq!(record_all(&jobs, 2, &Quiet).unwrap(), 4);
+    assert_eq!(record_all(&jobs, 2, &Quiet).unwrap(), 0, "all cached the second time");
+    // Change one value: only that run is recorded again.
+    let changed = TINY.replace("values = [1.0, 0.2]", "values = [1.0, 0.3]");
+    std::fs::write(d.join("pipeline.toml"), &changed).unwrap();
+    let p2 = Pipeline::load(&d).unwrap();
+    let jobs2 = p2.jobs(&d).unwrap();
+    assert_eq!(record_all(&jobs2, 2, &Quiet).unwrap(), 1);
+    // Analyses and the report.
+    let jobs = p.jobs(&d).unwrap();
+    analyse_all(&p, &d, &jobs, &Quiet).unwrap();
+    let report = write_report(&p, &d, &jobs, 1.0).unwrap().unwrap();
+    let text = std::fs::read_to_string(report).unwrap();
+    assert!(text.contains("| N at the centre | 0.25 |") && text.contains("figures/walls-overlay_nr_cover.png"), "{text}");
+    assert!(d.join("figures/walls-overlay_nr_cover.png").exists());
+    // The same stages as plain commands.
+    let script = plan(&p, &d, &jobs).unwrap();
+    assert!(script.contains("sonopeen run --preset sec3.1-cw0.60 --set 'run.warmup_s=0.1'"));
+    assert!(script.contains("sonopeen-analyse report") && script.contains("--label-key restitution.side_wall.c"));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn bad_pipelines_are_clear_errors() {
+    let cases = [
+        ("name = \"x\"\nbogus = 1\n", "unknown field `bogus`"),
+        ("name = \"x\"\n[[runs]]\nname = \"a\"\npreset = \"nope\"\n", "unknown preset `nope`"),
+        ("name = \"x\"\n[[runs]]\nname = \"a\"\npreset = \"table1-n50\"\nset = [\"shot.count=-3\"]\n", "run `a`"),
+        ("name = \"x\"\n[[analyses]]\nname = \"a\"\nruns = [\"ghost\"]\n", "no run or sweep"),
+        ("name = \"x\"\n[[sweeps]]\nname = \"s\"\npreset = \"table1-n50\"\nkey = \"shot.count\"\n", "exactly one of `values` and `range`"),
+    ];
+    for (k, (toml, needle)) in cases.iter().enumerate() {
+        let d = dir(&format!("bad{k}"), toml);
+        let err = Pipeline::load(&d).and_then(|p| {
+            let jobs = p.jobs(&d)?;
+            for a in &p.analyses {
+                p.inputs(a, &jobs)?;
+            }
+            Ok(())
+        });
+        let msg = format!("{:#}", err.expect_err(needle));
+        assert!(msg.contains(needle), "`{needle}` not in: {msg}");
+        std::fs::remove_dir_all(&d).ok();
+    }
+}
