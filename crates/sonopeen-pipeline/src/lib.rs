@@ -255,6 +255,8 @@ pub fn record_all(jobs: &[Job], parallel: usize, progress: &dyn Progress) -> any
         progress.message(&format!("run {}: cached ({})", j.name, j.file.display()));
     }
     let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let total = todo.len();
     let errors = Mutex::new(Vec::new());
     std::thread::scope(|s| {
         for _ in 0..parallel.max(1).min(todo.len().max(1)) {
@@ -274,7 +276,10 @@ pub fn record_all(jobs: &[Job], parallel: usize, progress: &dyn Progress) -> any
                 // Kept beside the recording, so the report can state what the runs cost.
                 let result = result.and_then(|()| Ok(std::fs::write(job.file.with_extension("wall_s"), format!("{wall}\n"))?));
                 match result {
-                    Ok(()) => progress.message(&format!("run {}: done in {wall:.1} s", job.name)),
+                    Ok(()) => {
+                        let k = done.fetch_add(1, Ordering::SeqCst) + 1;
+                        progress.message(&format!("run {}: done in {wall:.1} s ({k} of {total} recorded)", job.name))
+                    }
                     Err(e) => errors.lock().expect("no panic holds it").push(format!("run {}: {e:#}", job.name)),
                 }
             });

@@ -31,8 +31,13 @@ struct Bar(ProgressBar);
 
 impl Progress for Bar {
     fn message(&self, text: &str) {
-        self.0.println(text);
-        self.0.set_message(text.to_string());
+        if self.0.is_hidden() {
+            // Not a terminal (a log, CI): plain lines.
+            eprintln!("{text}");
+        } else {
+            self.0.println(text);
+            self.0.set_message(text.to_string());
+        }
     }
 }
 
