@@ -147,7 +147,7 @@ pub struct Distribution {
     pub p10: f64,
     pub p50: f64,
     pub p90: f64,
-    /// Σ x and Σ x², exact (not binned), for the mean.
+    /// Σ x, exact (not binned), for the mean.
     sum: f64,
 }
 

@@ -196,7 +196,15 @@ pub fn impacts_chunked(
 /// The whole impacts table in memory (short recordings, exports).
 pub fn impacts(rec: &Recording, window: Window) -> Result<DataFrame, AnalysisError> {
     let mut frames = Vec::new();
-    impacts_chunked(rec, window, |df| Ok(frames.push(df)), |_| {})?;
+    impacts_chunked(
+        rec,
+        window,
+        |df| {
+            frames.push(df);
+            Ok(())
+        },
+        |_| {},
+    )?;
     concat_frames(frames, empty_impacts)
 }
 
@@ -296,7 +304,15 @@ pub fn samples_chunked(
 /// The whole samples table in memory.
 pub fn samples(rec: &Recording, times: &[f64]) -> Result<DataFrame, AnalysisError> {
     let mut frames = Vec::new();
-    samples_chunked(rec, times, |df| Ok(frames.push(df)), |_| {})?;
+    samples_chunked(
+        rec,
+        times,
+        |df| {
+            frames.push(df);
+            Ok(())
+        },
+        |_| {},
+    )?;
     concat_frames(frames, || {
         let names = ["time_s", "sphere", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
         DataFrame::new_infer_height(names.iter().map(|n| Column::new((*n).into(), Vec::<f64>::new())).collect())

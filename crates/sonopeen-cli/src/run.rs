@@ -110,11 +110,10 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
         let end = rec.config().run.warmup_s + rec.config().run.duration_s;
-        let last = rec.keyframes().filter_map(Result::ok).last().map(|k| k.time);
         drop(rec);
-        eprintln!("resuming {} from its keyframe at t = {} s", file.display(), last.unwrap_or(0.0));
-        let mut cli = Cli { bar, start: last.unwrap_or(0.0), end, wall: Instant::now(), stop, window: None };
+        let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
         let (sim, outcome) = session::resume(file, (end / 1000.0).max(1e-6), &mut cli)?;
+        eprintln!("resumed {} from its keyframe at t = {} s", file.display(), outcome.started_at);
         (sim, outcome, Some(file.clone()), cli)
     } else {
         let mut extra = Vec::new();

@@ -238,9 +238,7 @@ impl Pipeline {
 
 /// Whether a recording is there and complete for its configuration.
 fn cached(job: &Job) -> bool {
-    let Ok(rec) = Recording::open(&job.file) else { return false };
-    let end = job.config.run.warmup_s + job.config.run.duration_s;
-    rec.is_complete() && rec.keyframes().filter_map(Result::ok).last().is_some_and(|k| k.time >= end)
+    Recording::open(&job.file).is_ok_and(|rec| rec.reaches_planned_end() && rec.config() == &job.config)
 }
 
 /// Progress reports of [`run`].

@@ -78,10 +78,10 @@ impl CollisionRecord {
             i: e.i,
             j: e.j,
             kind: e.kind as u8,
-            flags: (e.regularised as u8) * FLAG_REGULARISED
-                | (e.grazing as u8) * FLAG_GRAZING
-                | (e.sliding[0] as u8) * FLAG_SLIDING_I
-                | (e.sliding[1] as u8) * FLAG_SLIDING_J,
+            flags: ((e.regularised as u8) * FLAG_REGULARISED)
+                | ((e.grazing as u8) * FLAG_GRAZING)
+                | ((e.sliding[0] as u8) * FLAG_SLIDING_I)
+                | ((e.sliding[1] as u8) * FLAG_SLIDING_J),
             v: if e.kind == EventKind::Pair { e.delta_v } else { e.after_i.v },
         }
     }

@@ -139,6 +139,16 @@ impl Recording {
         &self.metadata
     }
 
+    /// True when the recording is finished and reaches the end its configuration plans
+    /// (warm-up plus duration), read from the summary's statistics without a scan.
+    pub fn reaches_planned_end(&self) -> bool {
+        let end = self.config.run.warmup_s + self.config.run.duration_s;
+        self.summary
+            .as_ref()
+            .and_then(|s| s.stats.as_ref())
+            .is_some_and(|st| st.message_end_time >= nanos(end))
+    }
+
     /// True when the file has its summary section (it was finished properly).
     pub fn is_complete(&self) -> bool {
         self.summary.is_some()

@@ -160,7 +160,7 @@ pub fn resume(path: &Path, step: f64, monitor: &mut dyn Monitor) -> Result<(Simu
     let config = recording.config().clone();
     let options = recording.recorder_options();
     let end = config.run.warmup_s + config.run.duration_s;
-    if recording.is_complete() && recording.keyframes().filter_map(Result::ok).last().is_some_and(|k| k.time >= end) {
+    if recording.reaches_planned_end() {
         return Err(RecordError::Resume {
             path: path.to_path_buf(),
             why: format!("the recording is complete: it already reaches its planned end, t = {end} s"),
