@@ -6,6 +6,7 @@
 mod bench;
 mod recording;
 mod run;
+mod viz;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -32,6 +33,42 @@ enum Command {
     Repair(RepairArgs),
     /// Measure the engine's speed on the reference workloads, and the recording's cost.
     Bench(bench::BenchArgs),
+    /// Show a recording in the Rerun viewer, or convert it to an .rrd file (needs the
+    /// `rerun` feature).
+    View(ViewArgs),
+}
+
+#[derive(Args)]
+pub struct ViewArgs {
+    /// The recording.
+    file: PathBuf,
+    /// Write an .rrd file here (open it later with `rerun FILE.rrd`).
+    #[arg(long, value_name = "FILE.rrd", conflicts_with_all = ["spawn", "connect"])]
+    out: Option<PathBuf>,
+    /// Start a viewer (the `rerun` on PATH) and stream to it; the default.
+    #[arg(long, conflicts_with = "connect")]
+    spawn: bool,
+    /// Stream to a viewer already running.
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
+    connect: Option<String>,
+    /// First frame, s of simulated time (default: the start of the recording).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    from: Option<f64>,
+    /// Last frame at or before this, s of simulated time (default: the end of the recording).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    to: Option<f64>,
+    /// Frames per second of simulated time.
+    #[arg(long, default_value_t = 1000.0, allow_negative_numbers = true)]
+    fps: f64,
+    /// How long an impact mark stays on the cover, ms of simulated time.
+    #[arg(long, value_name = "MS", default_value_t = 20.0, allow_negative_numbers = true)]
+    mark_lifetime_ms: f64,
+    /// Speed at the top of the spheres' colour scale, m/s (default: the sonotrode's peak speed).
+    #[arg(long, value_name = "M/S", allow_negative_numbers = true)]
+    speed_max: Option<f64>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
 }
 
 #[derive(Args)]
@@ -107,6 +144,19 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Stream the run live to a Rerun viewer: the `rerun` on PATH is started, or one already
+    /// listening on the default port is used (needs the `rerun` feature).
+    #[arg(long)]
+    rerun: bool,
+    /// Stream the run live to a Rerun viewer already running at this URL.
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy", conflicts_with = "rerun_save")]
+    rerun_connect: Option<String>,
+    /// Save the live Rerun stream to this .rrd file while the simulation runs.
+    #[arg(long, value_name = "FILE.rrd")]
+    rerun_save: Option<PathBuf>,
+    /// Frames per second of simulated time in the live Rerun stream.
+    #[arg(long, value_name = "FPS", default_value_t = 200.0, allow_negative_numbers = true)]
+    rerun_fps: f64,
 }
 
 fn main() -> ExitCode {
@@ -123,6 +173,7 @@ fn main() -> ExitCode {
         Command::Info(args) => recording::info(&args),
         Command::Repair(args) => recording::repair(&args),
         Command::Bench(args) => bench::bench(&args),
+        Command::View(args) => viz::view(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

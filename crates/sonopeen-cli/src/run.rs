@@ -4,7 +4,8 @@ use crate::RunArgs;
 use anyhow::{bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
-use sonopeen_engine::{Counters, EventKind, Simulation};
+use crate::viz::LiveViz;
+use sonopeen_engine::{Counters, EventKind, EventSink, Simulation};
 use sonopeen_record::session::{self, Monitor};
 use sonopeen_record::RecorderOptions;
 use std::path::{Path, PathBuf};
@@ -83,6 +84,35 @@ impl Monitor for Cli {
     }
 }
 
+/// The progress monitor, with the live Rerun stream when there is one.
+struct Watch<'a> {
+    cli: &'a mut Cli,
+    live: Option<&'a mut LiveViz>,
+}
+
+impl Monitor for Watch<'_> {
+    fn begin(&mut self, sim: &Simulation) {
+        if let Some(live) = self.live.as_deref_mut() {
+            live.begin(sim);
+        }
+    }
+    fn progress(&mut self, sim: &Simulation) {
+        self.cli.progress(sim);
+        if let Some(live) = self.live.as_deref_mut() {
+            live.step(sim);
+        }
+    }
+    fn warmup_done(&mut self, sim: &Simulation) {
+        self.cli.warmup_done(sim);
+    }
+    fn stop_requested(&self) -> bool {
+        self.cli.stop_requested()
+    }
+    fn tap(&mut self) -> Option<&mut dyn EventSink> {
+        self.live.as_deref_mut().map(LiveViz::sink)
+    }
+}
+
 /// The default recording path: `out/<preset or config name>.mcap`.
 fn default_out(args: &RunArgs) -> PathBuf {
     let name = match (&args.config.preset, &args.config.config) {
@@ -101,7 +131,11 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
     bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg} ETA {eta}").expect("static template"));
 
-    let (sim, outcome, out, cli) = if let Some(file) = &args.resume {
+    let name = match (&args.config.preset, &args.config.config, &args.resume) {
+        (_, _, Some(f)) => f.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+        _ => default_out(args).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+    };
+    let (sim, outcome, out, mut cli, live) = if let Some(file) = &args.resume {
         if args.duration.is_some() || args.config.preset.is_some() || args.config.config.is_some() || !args.config.set.is_empty() {
             bail!("--resume takes the configuration from the recording; drop --preset, --config, --set and --duration");
         }
@@ -110,11 +144,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
         let end = rec.config().run.warmup_s + rec.config().run.duration_s;
+        let mut live = LiveViz::open(args, rec.config(), &name)?;
         drop(rec);
         let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
-        let (sim, outcome) = session::resume(file, (end / 1000.0).max(1e-6), &mut cli)?;
+        let step = slice(end, live.as_ref());
+        let (sim, outcome) = session::resume(file, step, &mut Watch { cli: &mut cli, live: live.as_mut() })?;
         eprintln!("resumed {} from its keyframe at t = {} s", file.display(), outcome.started_at);
-        (sim, outcome, Some(file.clone()), cli)
+        (sim, outcome, Some(file.clone()), cli, live)
     } else {
         let mut extra = Vec::new();
         if let Some(d) = args.duration {
@@ -129,23 +165,38 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             options.stats_interval_s = s;
         }
         let end = config.run.warmup_s + config.run.duration_s;
-        let step = (end / 1000.0).max(1e-6);
+        let mut live = LiveViz::open(args, &config, &name)?;
+        let step = slice(end, live.as_ref());
         let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
-        if args.no_record {
+        let mut watch = Watch { cli: &mut cli, live: live.as_mut() };
+        let (sim, outcome, out) = if args.no_record {
             let mut sim = Simulation::new(&config)?;
-            let outcome = session::drive(&mut sim, None, &options, end, step, &mut cli)?;
-            (sim, outcome, None, cli)
+            let outcome = session::drive(&mut sim, None, &options, end, step, &mut watch)?;
+            (sim, outcome, None)
         } else {
             let path = args.out.clone().unwrap_or_else(|| default_out(args));
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
             }
-            let (sim, outcome) = session::record(&config, &path, &options, step, &mut cli)?;
-            (sim, outcome, Some(path), cli)
-        }
+            let (sim, outcome) = session::record(&config, &path, &options, step, &mut watch)?;
+            (sim, outcome, Some(path))
+        };
+        (sim, outcome, out, cli, live)
     };
     cli.bar.finish_and_clear();
-    report(args, &sim, &outcome, out.as_deref(), cli.window)
+    // The recording is finished whatever becomes of the live stream; report the run, then
+    // the stream's fate.
+    let reported = report(args, &sim, &outcome, out.as_deref(), cli.window.take());
+    if let Some(live) = live {
+        live.finish()?;
+    }
+    reported
+}
+
+/// Progress slices: a thousandth of the run, or a frame interval of the live stream.
+fn slice(end: f64, live: Option<&LiveViz>) -> f64 {
+    let step = (end / 1000.0).max(1e-6);
+    live.map_or(step, |l| step.min(l.frame_interval()))
 }
 
 fn report(

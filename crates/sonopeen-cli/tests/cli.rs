@@ -108,3 +108,83 @@ fn record_inspect_and_reject_bad_recordings() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+fn sonopeen_env(args: &[&str], env: &[(&str, &str)]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sonopeen")).args(args).envs(env.iter().copied()).output().expect("runs");
+    (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())
+}
+
+/// Without the `rerun` feature, the Rerun commands say how to get it.
+#[cfg(not(feature = "rerun"))]
+#[test]
+fn rerun_commands_explain_how_to_enable_the_feature() {
+    for args in [
+        &["view", "x.mcap"][..],
+        &["run", "--preset", "table1-n50", "--duration", "0.01", "--no-record", "--quiet", "--rerun"],
+        &["run", "--preset", "table1-n50", "--duration", "0.01", "--no-record", "--quiet", "--rerun-save", "x.rrd"],
+    ] {
+        let (ok, _, err) = sonopeen(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(err.contains("--features rerun") && err.contains("rerun-sdk==0.36.3"), "{args:?}: {err}");
+    }
+}
+
+/// With it: a recording converts to an .rrd file, a run streams live to one, and a missing
+/// viewer or a bad option is a clear error.
+#[cfg(feature = "rerun")]
+#[test]
+fn view_converts_and_run_streams_live() {
+    let dir = std::env::temp_dir().join(format!("sonopeen-cli-viz-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mcap = dir.join("n200.mcap");
+    let rrd = dir.join("n200.rrd");
+    let path = |p: &std::path::Path| p.to_str().unwrap().to_owned();
+    let (ok, _, err) = sonopeen(&[
+        "run", "--preset", "table1-n200", "--set", "run.warmup_s=0", "--duration", "0.2", "--quiet", "--out", &path(&mcap),
+    ]);
+    assert!(ok, "{err}");
+    let (ok, _, err) = sonopeen(&["view", &path(&mcap), "--out", &path(&rrd), "--fps", "500", "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(err.contains("converted 101 frames"), "{err}");
+    let bytes = std::fs::read(&rrd).unwrap();
+    assert!(bytes.len() > 10_000 && bytes.starts_with(b"RRF2"), "{} bytes, starts {:?}", bytes.len(), &bytes[..4.min(bytes.len())]);
+    assert!(!dir.join("n200.rrd.partial").exists());
+
+    let live = dir.join("live.rrd");
+    let (ok, _, err) = sonopeen(&[
+        "run", "--preset", "table1-n200", "--set", "run.warmup_s=0", "--duration", "0.1", "--quiet", "--no-record",
+        "--rerun-save", &path(&live), "--rerun-fps", "100",
+    ]);
+    assert!(ok, "{err}");
+    assert!(err.contains("rerun: 11 frames"), "{err}");
+    assert!(std::fs::metadata(&live).unwrap().len() > 10_000);
+
+    // No viewer on PATH: say where to get the matching one.
+    let empty = dir.join("empty-path");
+    std::fs::create_dir_all(&empty).unwrap();
+    let (ok, _, err) = sonopeen_env(&["view", &path(&mcap), "--spawn"], &[("PATH", &path(&empty))]);
+    assert!(!ok && err.contains("no Rerun viewer found") && err.contains("pip install rerun-sdk==0.36.3"), "{err}");
+    // Nothing listening at --connect.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let (ok, _, err) = sonopeen(&["view", &path(&mcap), "--connect", &url]);
+    assert!(!ok && err.contains("no Rerun viewer is listening"), "{err}");
+    let cases: &[(&[&str], &str)] = &[
+        (&["view", &path(&mcap), "--out", &path(&rrd), "--fps", "0"], "--fps = 0 is not allowed"),
+        (&["view", &path(&mcap), "--out", &path(&rrd), "--mark-lifetime-ms", "-1"], "--mark-lifetime-ms = -1 is not allowed"),
+        (&["view", &path(&mcap), "--out", &path(&rrd), "--from", "-1"], "--from = -1 is not allowed"),
+        (&["view", &path(&mcap), "--out", &path(&rrd), "--from", "9"], "from = 9 is not allowed"),
+        (&["view", "/nonexistent/run.mcap", "--out", &path(&rrd)], "cannot open recording /nonexistent/run.mcap"),
+        (&["run", "--preset", "table1-n50", "--duration", "0.01", "--no-record", "--rerun-save", &path(&live), "--rerun-fps", "nan"], "--rerun-fps = NaN is not allowed"),
+    ];
+    for (args, needle) in cases {
+        let (ok, _, err) = sonopeen(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{needle}` not in {err}");
+    }
+    // A failed conversion leaves no partial file and the earlier .rrd whole.
+    assert!(!dir.join("n200.rrd.partial").exists());
+    assert_eq!(std::fs::read(&rrd).unwrap(), bytes);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -149,6 +149,12 @@ impl Recording {
             .is_some_and(|st| st.message_end_time >= nanos(end))
     }
 
+    /// Simulated time of the last message (the final keyframe of a finished run), from the
+    /// summary's statistics, to the nanosecond; `None` for a file without a summary.
+    pub fn end_time(&self) -> Option<f64> {
+        self.summary.as_ref().and_then(|s| s.stats.as_ref()).map(|st| st.message_end_time as f64 * 1e-9)
+    }
+
     /// True when the file has its summary section (it was finished properly).
     pub fn is_complete(&self) -> bool {
         self.summary.is_some()
@@ -782,6 +788,33 @@ impl<'a> Replayer<'a> {
             }
         }
         Ok(true)
+    }
+
+    /// The next event if it happens at or before `t` (replayed), or `None`, leaving it
+    /// unread, when it comes later or the recording ends. With [`Replayer::states_at`],
+    /// this lets a consumer see both the events up to an instant and the states at it.
+    pub fn next_until(&mut self, t: f64) -> Result<Option<ReplayEvent>, RecordError> {
+        if !self.refill()? {
+            if !self.started {
+                return Err(self.rec.corrupt("no keyframe to replay from"));
+            }
+            return Ok(None);
+        }
+        let time = f64::from_le_bytes(self.block[self.next..self.next + 8].try_into().expect("8 bytes"));
+        if time > t {
+            return Ok(None);
+        }
+        self.next_event()
+    }
+
+    /// Simulated time of the last event replayed (of the starting keyframe before any).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// True once every event of the recording has been replayed.
+    pub fn is_exhausted(&mut self) -> Result<bool, RecordError> {
+        Ok(!self.refill()?)
     }
 
     /// Replays every event up to and including `t`.

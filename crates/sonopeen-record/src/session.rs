@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 
 /// What a run reports to its caller as it goes.
 pub trait Monitor {
+    /// Called once, before the first step, with the state the run starts from.
+    fn begin(&mut self, _sim: &Simulation) {}
     /// Called every `step` of simulated time.
     fn progress(&mut self, _sim: &Simulation) {}
     /// Called once, when the simulation reaches the end of the warm-up.
@@ -19,6 +21,27 @@ pub trait Monitor {
     /// Polled after every step: true stops the run cleanly (final keyframe, finished file).
     fn stop_requested(&self) -> bool {
         false
+    }
+    /// A sink that sees every collision too, after the recorder (a live viewer, say).
+    /// It only observes: the run is the same with or without it.
+    fn tap(&mut self) -> Option<&mut dyn EventSink> {
+        None
+    }
+}
+
+/// Gives each collision to the recorder, if any, then to the tap.
+struct Tee<'a> {
+    recorder: Option<&'a mut Recorder>,
+    tap: &'a mut dyn EventSink,
+}
+
+impl EventSink for Tee<'_> {
+    #[inline]
+    fn collision(&mut self, event: &sonopeen_engine::Collision) {
+        if let Some(r) = self.recorder.as_deref_mut() {
+            r.collision(event);
+        }
+        self.tap.collision(event);
     }
 }
 
@@ -76,6 +99,7 @@ pub fn drive(
     let start = sim.time();
     let (ds, dk) = (options.stats_interval_s, options.keyframe_interval_s);
     let (mut next_stats, mut next_key) = (first_after(start, ds), first_after(start, dk));
+    monitor.begin(sim);
     let mut warm = start >= warmup;
     if warm {
         monitor.warmup_done(sim);
@@ -91,9 +115,10 @@ pub fn drive(
         // Progress slices inside a step do not change the events.
         while sim.time() < target {
             let slice = (sim.time() + step).min(target);
-            match recorder.as_deref_mut() {
-                Some(r) => sim.run_until(slice, r as &mut dyn EventSink)?,
-                None => sim.run_until(slice, &mut ())?,
+            match (recorder.as_deref_mut(), monitor.tap()) {
+                (Some(r), None) => sim.run_until(slice, r as &mut dyn EventSink)?,
+                (None, None) => sim.run_until(slice, &mut ())?,
+                (recorder, Some(tap)) => sim.run_until(slice, &mut Tee { recorder, tap })?,
             }
             monitor.progress(sim);
             if monitor.stop_requested() {
