@@ -30,6 +30,13 @@ fn add_histogram(df: &DataFrame, filter: Expr, value: Expr, lo: f64, width: f64,
     Ok(())
 }
 
+fn add_into(into: &mut [f64], from: &[f64]) {
+    debug_assert_eq!(into.len(), from.len());
+    for (a, b) in into.iter_mut().zip(from) {
+        *a += b;
+    }
+}
+
 fn in_window(window: Window) -> Expr {
     col("time_s").gt_eq(lit(window.from)).and(col("time_s").lt(lit(window.to)))
 }
@@ -93,6 +100,11 @@ impl RadialFrequency {
     pub fn add(&mut self, df: &DataFrame, sel: &Selection, window: Window) -> Result<(), AnalysisError> {
         let dr = 1e-3 * (self.edges_mm[1] - self.edges_mm[0]);
         add_histogram(df, sel.expr(window), col("r_m"), 0.0, dr, &mut self.counts)
+    }
+
+    /// Adds another part's counts (same annuli).
+    pub fn merge(&mut self, other: &RadialFrequency) {
+        add_into(&mut self.counts, &other.counts);
     }
 
     /// Turns counts into frequencies: N_k = count_k / (π (r_{k+1}² − r_k²) T).
@@ -177,6 +189,13 @@ impl Distribution {
         self.sum += s.column("s")?.f64()?.get(0).unwrap_or(0.0);
         self.samples += s.column("n")?.f64()?.get(0).unwrap_or(0.0);
         Ok(())
+    }
+
+    /// Adds another part's counts and sums (same bins).
+    pub fn merge(&mut self, other: &Distribution) {
+        add_into(&mut self.counts, &other.counts);
+        self.sum += other.sum;
+        self.samples += other.samples;
     }
 
     /// Normalises, and computes the mean, peak and percentiles.
@@ -281,6 +300,16 @@ impl FieldGrid {
         Ok(())
     }
 
+    /// Adds another part's sums (same grid).
+    pub fn merge(&mut self, other: &FieldGrid) {
+        add_into(&mut self.count, &other.count);
+        add_into(&mut self.sum_vr, &other.sum_vr);
+        add_into(&mut self.sum_vz, &other.sum_vz);
+        add_into(&mut self.sum_vphi, &other.sum_vphi);
+        add_into(&mut self.sum_v2, &other.sum_v2);
+        self.frames += other.frames;
+    }
+
     /// Volume of cell (iz, ir): π (r₂² − r₁²) dz.
     pub fn volume(&self, ir: usize, iz: usize) -> f64 {
         let (a, b) = (self.r_edges_m[ir], self.r_edges_m[ir + 1]);
@@ -326,6 +355,13 @@ impl ImpactMap {
 
     pub fn side(&self) -> usize {
         (2.0 * self.half_width_m / self.cell_m).ceil() as usize
+    }
+
+    /// Appends a later part's impacts (same grid).
+    pub fn merge(&mut self, other: &ImpactMap) {
+        self.x_m.extend_from_slice(&other.x_m);
+        self.y_m.extend_from_slice(&other.y_m);
+        add_into(&mut self.grid, &other.grid);
     }
 
     pub fn add(&mut self, df: &DataFrame, window: Window) -> Result<(), AnalysisError> {
@@ -409,8 +445,148 @@ pub struct Analysis {
     pub height_m: f64,
 }
 
-/// Runs every analysis over one recording, in two streaming passes (impacts, then samples).
-pub fn analyse(rec: &Recording, options: &Options, mut progress: impl FnMut(&str, f64)) -> Result<Analysis, AnalysisError> {
+/// How an analysis shares the work between threads.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Parallelism {
+    /// Threads; 0: one sequential pass.
+    pub jobs: usize,
+    /// Collisions per segment, at least: enough for Polars to work on frames of useful
+    /// size, few enough for the threads to share the work.
+    pub segment_events: u64,
+}
+
+impl Default for Parallelism {
+    /// Every core, segments of 2^20 collisions.
+    fn default() -> Self {
+        Parallelism { jobs: std::thread::available_parallelism().map_or(1, |n| n.get()), segment_events: 1 << 20 }
+    }
+}
+
+/// The aggregates of a full analysis over part of a recording. Parts are merged in time
+/// order, so the result does not depend on how many threads computed them.
+#[derive(Clone)]
+struct Part {
+    impacts: u64,
+    nr_cover: RadialFrequency,
+    nr_sonotrode: RadialFrequency,
+    angle_all: Distribution,
+    angle_1: Distribution,
+    angle_2: Distribution,
+    vz: Distribution,
+    map: ImpactMap,
+    z_profile: FieldGrid,
+    rz_field: FieldGrid,
+}
+
+/// What every part filters by.
+struct Plan {
+    window: Window,
+    map_window: Window,
+    cover: Selection,
+    region_1: Selection,
+    region_2: Selection,
+}
+
+impl Part {
+    fn add_impacts(&mut self, df: &DataFrame, p: &Plan) -> Result<(), AnalysisError> {
+        let w = p.window;
+        self.impacts += df.height() as u64;
+        self.nr_cover.add(df, &p.cover, w)?;
+        self.nr_sonotrode.add(df, &Selection::wall("sonotrode"), w)?;
+        self.angle_all.add(df, p.cover.expr(w), col("angle_deg"))?;
+        self.angle_1.add(df, p.region_1.expr(w), col("angle_deg"))?;
+        self.angle_2.add(df, p.region_2.expr(w), col("angle_deg"))?;
+        self.vz.add(df, p.cover.expr(w), col("v_z_m_s"))?;
+        self.map.add(df, p.map_window)
+    }
+
+    fn add_samples(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {
+        self.z_profile.add(df, frames)?;
+        self.rz_field.add(df, frames)
+    }
+
+    fn merge(&mut self, o: &Part) {
+        self.impacts += o.impacts;
+        self.nr_cover.merge(&o.nr_cover);
+        self.nr_sonotrode.merge(&o.nr_sonotrode);
+        self.angle_all.merge(&o.angle_all);
+        self.angle_1.merge(&o.angle_1);
+        self.angle_2.merge(&o.angle_2);
+        self.vz.merge(&o.vz);
+        self.map.merge(&o.map);
+        self.z_profile.merge(&o.z_profile);
+        self.rz_field.merge(&o.rz_field);
+    }
+}
+
+/// One pass over a replay: its impacts (from `rows`, which knows each sphere's previous
+/// event) and the samples at `times`, all within it, folded into `part`.
+fn analyse_part(
+    mut replay: sonopeen_record::Replayer<'_>,
+    mut rows: tables::ImpactRows,
+    times: &[f64],
+    n: usize,
+    plan: &Plan,
+    mut part: Part,
+    reached: &std::sync::atomic::AtomicU64,
+) -> Result<Part, AnalysisError> {
+    use std::sync::atomic::Ordering;
+    let per_chunk = (tables::CHUNK_ROWS / n.max(1)).max(1);
+    let mut samples = tables::SampleRows::default();
+    let (mut next, mut events) = (0usize, 0u64);
+    loop {
+        let t_sample = times.get(next).copied().unwrap_or(f64::INFINITY);
+        match replay.next_until(t_sample)? {
+            Some(e) => {
+                // Samples lie in the window: past its end, and past the last sample, stop.
+                if e.record.time_s >= plan.window.to && next == times.len() {
+                    break;
+                }
+                rows.event(&e, plan.window);
+                events += 1;
+                if events % 65536 == 0 {
+                    reached.store(e.record.time_s.to_bits(), Ordering::Relaxed);
+                }
+                if rows.len() >= tables::CHUNK_ROWS {
+                    part.add_impacts(&rows.take()?, plan)?;
+                }
+            }
+            None if next == times.len() => break,
+            None => {
+                samples.add(t_sample, &replay.states_at(t_sample));
+                next += 1;
+                if samples.frames() >= per_chunk {
+                    let (df, frames) = samples.take()?;
+                    part.add_samples(&df, frames)?;
+                }
+            }
+        }
+    }
+    if !rows.is_empty() {
+        part.add_impacts(&rows.take()?, plan)?;
+    }
+    if samples.frames() > 0 {
+        let (df, frames) = samples.take()?;
+        part.add_samples(&df, frames)?;
+    }
+    Ok(part)
+}
+
+/// Runs every analysis over one recording, on all cores: see [`analyse_with`].
+pub fn analyse(rec: &Recording, options: &Options, progress: impl FnMut(&str, f64)) -> Result<Analysis, AnalysisError> {
+    analyse_with(rec, options, Parallelism::default(), progress)
+}
+
+/// Runs every analysis over one recording in one streaming pass: the impacts and the
+/// samples of the states together. A finished recording is cut at its keyframes into
+/// segments ([`Recording::segments`]) that `parallel.jobs` threads replay side by side, each
+/// folding its segment into partial counts and sums; the parts are merged in time order,
+/// so the result is the same for any number of threads. A recording cut off by a crash
+/// has no chunk index to cut it by and is analysed in one sequential pass, as is any
+/// recording with `jobs = 0`.
+pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, mut progress: impl FnMut(&str, f64)) -> Result<Analysis, AnalysisError> {
+    let jobs = parallel.jobs;
+    use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
     let cfg = rec.config();
     let sonopeen_engine::config::Domain::Chamber { radius_m, height_m } = cfg.domain else {
         return Err(AnalysisError::Invalid("the analyses are for chamber recordings, not the periodic box".into()));
@@ -421,56 +597,121 @@ pub fn analyse(rec: &Recording, options: &Options, mut progress: impl FnMut(&str
     }
     let sigma = cfg.shot.diameter_m;
     let rw = radius_m - 0.5 * sigma;
-    let mut nr_cover = RadialFrequency::new("cover", rw, options.dr_m, w.duration());
-    let mut nr_sonotrode = RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration());
     let angle = |q: &str| Distribution::new(q, 0.0, 90.0, options.angle_bin_deg);
-    let (mut a_all, mut a_1, mut a_2) = (angle("impact angle on the cover, deg"), angle("region I"), angle("region II"));
-    let mut vz = Distribution::new("vertical impact velocity on the cover, m/s", 0.0, 20.0, options.vz_bin_m_s);
-    let mut map = ImpactMap::new("cover", radius_m, 1e-3);
-    let map_window = Window { from: w.from, to: (w.from + options.map_window_s).min(w.to) };
+    let z_lo = 0.5 * sigma - cfg.sonotrode.amplitude_m;
+    let z_hi = height_m - 0.5 * sigma;
+    let nz = ((z_hi - z_lo) / options.field_bin_m).ceil().max(1.0) as usize;
+    let nr = (rw / options.field_bin_m).ceil().max(1.0) as usize;
+    let empty = Part {
+        impacts: 0,
+        nr_cover: RadialFrequency::new("cover", rw, options.dr_m, w.duration()),
+        nr_sonotrode: RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration()),
+        angle_all: angle("impact angle on the cover, deg"),
+        angle_1: angle("region I"),
+        angle_2: angle("region II"),
+        vz: Distribution::new("vertical impact velocity on the cover, m/s", 0.0, 20.0, options.vz_bin_m_s),
+        map: ImpactMap::new("cover", radius_m, 1e-3),
+        z_profile: FieldGrid::new(rw, 1, z_lo, z_hi, nz),
+        rz_field: FieldGrid::new(rw, nr, z_lo, z_hi, nz),
+    };
     let cover = Selection::wall("cover");
-    let region_1 = Selection { from_above_z0: Some(true), z0_m: options.z0_m, ..cover };
-    let region_2 = Selection { from_above_z0: Some(false), z0_m: options.z0_m, from_inside_r0: true, r0_m: options.r0_m, ..cover };
-    let impacts = tables::impacts_chunked(
-        rec,
-        w,
-        |df| {
-            nr_cover.add(&df, &cover, w)?;
-            nr_sonotrode.add(&df, &Selection::wall("sonotrode"), w)?;
-            a_all.add(&df, cover.expr(w), col("angle_deg"))?;
-            a_1.add(&df, region_1.expr(w), col("angle_deg"))?;
-            a_2.add(&df, region_2.expr(w), col("angle_deg"))?;
-            vz.add(&df, cover.expr(w), col("v_z_m_s"))?;
-            map.add(&df, map_window)?;
-            Ok(())
-        },
-        |t| progress("impacts", t),
-    )?;
+    let plan = Plan {
+        window: w,
+        map_window: Window { from: w.from, to: (w.from + options.map_window_s).min(w.to) },
+        cover,
+        region_1: Selection { from_above_z0: Some(true), z0_m: options.z0_m, ..cover },
+        region_2: Selection { from_above_z0: Some(false), z0_m: options.z0_m, from_inside_r0: true, r0_m: options.r0_m, ..cover },
+    };
+    let times = tables::sample_times(w, options.sample_dt_s);
+    let n = cfg.shot.count as usize;
+    // Simulated time reached, as f64 bits: the sequential pass reports it as it goes.
+    let seen = AtomicU64::new(0f64.to_bits());
+    let mut whole = empty.clone();
+    let segments = if jobs == 0 { None } else { rec.segments(parallel.segment_events)? };
+    match segments {
+        None => {
+            let done = std::sync::atomic::AtomicBool::new(false);
+            whole = std::thread::scope(|scope| {
+                let worker = scope.spawn(|| {
+                    let r = analyse_part(rec.replay(), tables::ImpactRows::new(rec), &times, n, &plan, empty.clone(), &seen);
+                    done.store(true, Ordering::Relaxed);
+                    r
+                });
+                while !done.load(Ordering::Relaxed) {
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                    progress("analysis", f64::from_bits(seen.load(Ordering::Relaxed)));
+                }
+                worker.join().expect("the analysis thread does not panic")
+            })?;
+        }
+        Some(segments) => {
+            let t_start = segments[0].from_s;
+            // Segment k takes the samples in [from_k, from_{k+1}), its boundaries read to
+            // the nanosecond; shifted by 1 ns so that a sample is never taken before the
+            // keyframe its segment starts from.
+            let lo = |k: usize| if k == 0 { f64::NEG_INFINITY } else { segments[k].from_s + 1e-9 };
+            let hi = |k: usize| if k + 1 == segments.len() { f64::INFINITY } else { segments[k + 1].from_s + 1e-9 };
+            let samples_of = |k: usize| {
+                let a = times.partition_point(|&t| t < lo(k));
+                let b = times.partition_point(|&t| t < hi(k));
+                &times[a..b]
+            };
+            let wanted: Vec<usize> = (0..segments.len())
+                .filter(|&k| !samples_of(k).is_empty() || (segments[k].to_s + 1e-9 >= w.from && segments[k].from_s - 1e-9 < w.to))
+                .collect();
+            let next = AtomicUsize::new(0);
+            let (tx, rx) = std::sync::mpsc::channel::<(usize, Result<Part, AnalysisError>)>();
+            let jobs = jobs.clamp(1, wanted.len().max(1));
+            std::thread::scope(|scope| -> Result<(), AnalysisError> {
+                for _ in 0..jobs {
+                    let tx = tx.clone();
+                    let (next, wanted, segments, plan, empty, seen, times_of) = (&next, &wanted, &segments, &plan, &empty, &seen, &samples_of);
+                    scope.spawn(move || loop {
+                        let q = next.fetch_add(1, Ordering::Relaxed);
+                        let Some(&k) = wanted.get(q) else { return };
+                        let result = (|| {
+                            let mut replay = rec.replay_segment(&segments[k])?;
+                            replay.is_exhausted()?;
+                            let rows = if k == 0 {
+                                tables::ImpactRows::new(rec)
+                            } else {
+                                tables::ImpactRows::resuming(rec, replay.lazy_states(), t_start)
+                            };
+                            analyse_part(replay, rows, times_of(k), n, plan, empty.clone(), seen)
+                        })();
+                        let failed = result.is_err();
+                        if tx.send((q, result)).is_err() || failed {
+                            // Stop the others at the first error.
+                            next.store(usize::MAX / 2, Ordering::Relaxed);
+                            return;
+                        }
+                    });
+                }
+                drop(tx);
+                // Merge in time order as the parts arrive, holding early arrivals.
+                let mut held: std::collections::BTreeMap<usize, Part> = std::collections::BTreeMap::new();
+                let mut merged = 0usize;
+                for (q, result) in rx {
+                    held.insert(q, result?);
+                    while let Some(part) = held.remove(&merged) {
+                        whole.merge(&part);
+                        progress("analysis", segments[wanted[merged]].to_s);
+                        merged += 1;
+                    }
+                }
+                if merged != wanted.len() {
+                    return Err(AnalysisError::Invalid(format!("{} of {} segments analysed", merged, wanted.len())));
+                }
+                Ok(())
+            })?;
+        }
+    }
+    let Part { impacts, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, z_profile, rz_field } = whole;
     for d in [&mut a_all, &mut a_1, &mut a_2, &mut vz] {
         d.finish();
     }
     nr_cover.finish();
     nr_sonotrode.finish();
-
-    let z_lo = 0.5 * sigma - cfg.sonotrode.amplitude_m;
-    let z_hi = height_m - 0.5 * sigma;
-    let nz = ((z_hi - z_lo) / options.field_bin_m).ceil().max(1.0) as usize;
-    let nr = (rw / options.field_bin_m).ceil().max(1.0) as usize;
-    let mut z_profile = FieldGrid::new(rw, 1, z_lo, z_hi, nz);
-    let mut rz_field = FieldGrid::new(rw, nr, z_lo, z_hi, nz);
-    let times = tables::sample_times(w, options.sample_dt_s);
-    let n = cfg.shot.count as usize;
-    tables::samples_chunked(
-        rec,
-        &times,
-        |df| {
-            let frames = df.height() / n.max(1);
-            z_profile.add(&df, frames)?;
-            rz_field.add(&df, frames)?;
-            Ok(())
-        },
-        |t| progress("samples", t),
-    )?;
     let snapshot_time_s = options.snapshot_s.unwrap_or(w.to).min(w.to);
     let snap = rec.states_at(&[snapshot_time_s])?;
     let snapshot_r_m = snap[0].iter().map(|s| (s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt()).collect();

@@ -25,5 +25,5 @@ pub mod figures;
 pub mod report;
 pub mod tables;
 
-pub use analyses::{analyse, Analysis, Headline, Options};
+pub use analyses::{analyse, analyse_with, Analysis, Headline, Options, Parallelism};
 pub use tables::{AnalysisError, Window};

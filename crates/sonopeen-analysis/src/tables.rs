@@ -12,7 +12,7 @@
 use polars::prelude::*;
 use sonopeen_engine::EventKind;
 use sonopeen_record::layout::FLAG_GRAZING;
-use sonopeen_record::{RecordError, Recording};
+use sonopeen_record::{RecordError, Recording, ReplayEvent};
 
 /// Rows per chunk handed to a consumer.
 pub const CHUNK_ROWS: usize = 1 << 20;
@@ -80,23 +80,28 @@ impl ImpactColumns {
     fn take(&mut self) -> PolarsResult<DataFrame> {
         let c = std::mem::take(self);
         DataFrame::new_infer_height(vec![
-            Column::new("time_s".into(), c.time_s),
+            f64_column("time_s", c.time_s),
             Column::new("wall".into(), c.wall),
-            Column::new("sphere".into(), c.sphere),
-            Column::new("x_m".into(), c.x_m),
-            Column::new("y_m".into(), c.y_m),
-            Column::new("z_m".into(), c.z_m),
-            Column::new("r_m".into(), c.r_m),
-            Column::new("azimuth_rad".into(), c.azimuth_rad),
-            Column::new("v_normal_m_s".into(), c.v_normal_m_s),
-            Column::new("v_tangential_m_s".into(), c.v_tangential_m_s),
-            Column::new("angle_deg".into(), c.angle_deg),
-            Column::new("v_z_m_s".into(), c.v_z_m_s),
-            Column::new("kinetic_energy_j".into(), c.kinetic_energy_j),
-            Column::new("from_r_m".into(), c.from_r_m),
-            Column::new("from_z_m".into(), c.from_z_m),
+            UInt32Chunked::from_vec("sphere".into(), c.sphere).into_column(),
+            f64_column("x_m", c.x_m),
+            f64_column("y_m", c.y_m),
+            f64_column("z_m", c.z_m),
+            f64_column("r_m", c.r_m),
+            f64_column("azimuth_rad", c.azimuth_rad),
+            f64_column("v_normal_m_s", c.v_normal_m_s),
+            f64_column("v_tangential_m_s", c.v_tangential_m_s),
+            f64_column("angle_deg", c.angle_deg),
+            f64_column("v_z_m_s", c.v_z_m_s),
+            f64_column("kinetic_energy_j", c.kinetic_energy_j),
+            f64_column("from_r_m", c.from_r_m),
+            f64_column("from_z_m", c.from_z_m),
         ])
     }
+}
+
+/// A column that takes the vector over, without a copy.
+fn f64_column(name: &str, values: Vec<f64>) -> Column {
+    Float64Chunked::from_vec(name.into(), values).into_column()
 }
 
 /// Errors of the analyses.
@@ -112,44 +117,57 @@ pub enum AnalysisError {
     Invalid(String),
 }
 
-/// Streams the impacts table in chunks of at most [`CHUNK_ROWS`] rows to `sink`.
-///
-/// Normal speed is the approach speed along the wall's normal, relative to the wall (the
-/// sonotrode moves); tangential speed is what remains of the relative velocity; the impact
-/// angle is measured from the normal, θ = atan2(v_t, v_n). `from_r_m`, `from_z_m` give where
-/// the sphere's previous event happened: the region it came from (Fig 10).
-pub fn impacts_chunked(
-    rec: &Recording,
-    window: Window,
-    mut sink: impl FnMut(DataFrame) -> Result<(), AnalysisError>,
-    mut progress: impl FnMut(f64),
-) -> Result<u64, AnalysisError> {
-    let mass = rec.config().shot.mass_kg();
-    let n = rec.config().shot.count as usize;
-    let mut previous: Vec<Option<[f64; 3]>> = vec![None; n];
-    let mut cols = ImpactColumns::default();
-    let mut rows = 0u64;
-    let mut replay = rec.replay();
-    let mut seen = 0u64;
-    while let Some(event) = replay.next() {
-        let e = event?;
+/// Builds impacts-table rows from replayed events. It remembers where each sphere's
+/// previous event happened, for the `from_r_m`, `from_z_m` columns.
+pub struct ImpactRows {
+    mass: f64,
+    previous: Vec<Option<[f64; 3]>>,
+    cols: ImpactColumns,
+}
+
+impl ImpactRows {
+    /// For a replay from the recording's first keyframe: no sphere has a previous event.
+    pub fn new(rec: &Recording) -> ImpactRows {
+        ImpactRows { mass: rec.config().shot.mass_kg(), previous: vec![None; rec.config().shot.count as usize], cols: ImpactColumns::default() }
+    }
+
+    /// For a replay from a later keyframe, whose lazy states hold each sphere's position
+    /// at its last event: that is its previous event, unless its time stamp is still the
+    /// recording's start (`t_start`), when it has had none.
+    pub fn resuming(rec: &Recording, keyframe: &[sonopeen_engine::LazyState], t_start: f64) -> ImpactRows {
+        let mut rows = ImpactRows::new(rec);
+        for (p, s) in rows.previous.iter_mut().zip(keyframe) {
+            *p = (s.t > t_start).then_some(s.r);
+        }
+        rows
+    }
+
+    /// Rows so far.
+    pub fn len(&self) -> usize {
+        self.cols.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Takes one replayed event; a wall impact inside `window` becomes a row.
+    ///
+    /// Normal speed is the approach speed along the wall's normal, relative to the wall
+    /// (the sonotrode moves); tangential speed is what remains of the relative velocity;
+    /// the impact angle is measured from the normal, θ = atan2(v_t, v_n).
+    #[inline]
+    pub fn event(&mut self, e: &ReplayEvent, window: Window) {
         let t = e.record.time_s;
-        seen += 1;
-        if seen % 65536 == 0 {
-            progress(t);
-        }
-        if t >= window.to {
-            break;
-        }
         let kind = e.record.event_kind().expect("replay checks kinds");
         let i = e.record.i as usize;
-        let from = previous[i].replace(e.r_i);
+        let from = self.previous[i].replace(e.r_i);
         if kind == EventKind::Pair {
-            previous[e.record.j as usize] = Some(e.r_j);
-            continue;
+            self.previous[e.record.j as usize] = Some(e.r_j);
+            return;
         }
         if e.record.flags & FLAG_GRAZING != 0 || !window.contains(t) {
-            continue;
+            return;
         }
         let [x, y, z] = e.r_i;
         let rho = (x * x + y * y).sqrt();
@@ -167,6 +185,7 @@ pub fn impacts_chunked(
             (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()
         };
         let from = from.unwrap_or([f64::NAN; 3]);
+        let cols = &mut self.cols;
         cols.time_s.push(t);
         cols.wall.push(wall_name(kind));
         cols.sphere.push(i as u32);
@@ -179,18 +198,50 @@ pub fn impacts_chunked(
         cols.v_tangential_m_s.push(vt);
         cols.angle_deg.push(vt.atan2(vn).to_degrees());
         cols.v_z_m_s.push(v[2]);
-        cols.kinetic_energy_j.push(0.5 * mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+        cols.kinetic_energy_j.push(0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
         cols.from_r_m.push((from[0] * from[0] + from[1] * from[1]).sqrt());
         cols.from_z_m.push(from[2]);
-        rows += 1;
-        if cols.len() >= CHUNK_ROWS {
-            sink(cols.take()?)?;
+    }
+
+    /// The rows so far as a DataFrame; the builder starts again empty.
+    pub fn take(&mut self) -> PolarsResult<DataFrame> {
+        self.cols.take()
+    }
+}
+
+/// Streams the impacts table in chunks of at most [`CHUNK_ROWS`] rows to `sink`; see
+/// [`ImpactRows::event`] for the columns. `from_r_m`, `from_z_m` give where the sphere's
+/// previous event happened: the region it came from (Fig 10).
+pub fn impacts_chunked(
+    rec: &Recording,
+    window: Window,
+    mut sink: impl FnMut(DataFrame) -> Result<(), AnalysisError>,
+    mut progress: impl FnMut(f64),
+) -> Result<u64, AnalysisError> {
+    let mut rows = ImpactRows::new(rec);
+    let mut total = 0u64;
+    let mut seen = 0u64;
+    for event in rec.replay() {
+        let e = event?;
+        let t = e.record.time_s;
+        seen += 1;
+        if seen % 65536 == 0 {
+            progress(t);
+        }
+        if t >= window.to {
+            break;
+        }
+        rows.event(&e, window);
+        if rows.len() >= CHUNK_ROWS {
+            total += rows.len() as u64;
+            sink(rows.take()?)?;
         }
     }
-    if cols.len() > 0 {
-        sink(cols.take()?)?;
+    if !rows.is_empty() {
+        total += rows.len() as u64;
+        sink(rows.take()?)?;
     }
-    Ok(rows)
+    Ok(total)
 }
 
 /// The whole impacts table in memory (short recordings, exports).
@@ -264,6 +315,51 @@ pub fn sample_times(window: Window, dt: f64) -> Vec<f64> {
     (0..n).map(|k| window.from + (k as f64 + 0.5) * dt).collect()
 }
 
+/// Builds samples-table rows: every sphere at one instant per [`SampleRows::add`].
+#[derive(Default)]
+pub struct SampleRows {
+    cols: [Vec<f64>; 10],
+    sphere: Vec<u32>,
+    frames: usize,
+}
+
+impl SampleRows {
+    /// Rows so far.
+    pub fn len(&self) -> usize {
+        self.sphere.len()
+    }
+
+    /// Instants so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Adds every sphere's state at time `t`.
+    pub fn add(&mut self, t: f64, states: &[sonopeen_engine::State]) {
+        for (k, s) in states.iter().enumerate() {
+            let [x, y, z] = s.r;
+            let rho = (x * x + y * y).sqrt();
+            let (c, sn) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
+            let vals = [t, x, y, z, rho, s.v[0], s.v[1], s.v[2], s.v[0] * c + s.v[1] * sn, -s.v[0] * sn + s.v[1] * c];
+            for (col, v) in self.cols.iter_mut().zip(vals) {
+                col.push(v);
+            }
+            self.sphere.push(k as u32);
+        }
+        self.frames += 1;
+    }
+
+    /// The rows so far as a DataFrame, and the number of instants in it; the builder
+    /// starts again empty.
+    pub fn take(&mut self) -> PolarsResult<(DataFrame, usize)> {
+        let SampleRows { cols, sphere, frames } = std::mem::take(self);
+        let names = ["time_s", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
+        let mut columns: Vec<Column> = names.iter().zip(cols).map(|(name, c)| f64_column(name, c)).collect();
+        columns.insert(1, UInt32Chunked::from_vec("sphere".into(), sphere).into_column());
+        Ok((DataFrame::new_infer_height(columns)?, frames))
+    }
+}
+
 /// Streams the samples table (every sphere at each time) to `sink`, one chunk per batch
 /// of times.
 pub fn samples_chunked(
@@ -277,26 +373,13 @@ pub fn samples_chunked(
     let Some(&first) = times.first() else { return Ok(()) };
     let mut replay = rec.replay_from(first)?;
     for batch in times.chunks(per_chunk) {
-        let mut cols: [Vec<f64>; 10] = Default::default();
-        let mut sphere = Vec::with_capacity(batch.len() * n);
+        let mut rows = SampleRows::default();
         for &t in batch {
             replay.advance_to(t)?;
             progress(t);
-            for (k, s) in replay.states_at(t).into_iter().enumerate() {
-                let [x, y, z] = s.r;
-                let rho = (x * x + y * y).sqrt();
-                let (c, sn) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
-                let vals = [t, x, y, z, rho, s.v[0], s.v[1], s.v[2], s.v[0] * c + s.v[1] * sn, -s.v[0] * sn + s.v[1] * c];
-                for (col, v) in cols.iter_mut().zip(vals) {
-                    col.push(v);
-                }
-                sphere.push(k as u32);
-            }
+            rows.add(t, &replay.states_at(t));
         }
-        let names = ["time_s", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
-        let mut columns: Vec<Column> = names.iter().zip(cols).map(|(name, c)| Column::new((*name).into(), c)).collect();
-        columns.insert(1, Column::new("sphere".into(), sphere));
-        sink(DataFrame::new_infer_height(columns)?)?;
+        sink(rows.take()?.0)?;
     }
     Ok(())
 }

@@ -4,7 +4,7 @@
 use polars::prelude::*;
 use rand::{RngExt, SeedableRng};
 use sonopeen_analysis::analyses::{Distribution, FieldGrid, RadialFrequency, Selection};
-use sonopeen_analysis::{analyse, report, tables, Options, Window};
+use sonopeen_analysis::{analyse, analyse_with, report, tables, Options, Parallelism, Window};
 use sonopeen_record::{session, RecorderOptions, Recording};
 use std::path::PathBuf;
 
@@ -311,4 +311,47 @@ fn every_figure_and_table_is_written_from_a_real_recording() {
     let impacts = tables::impacts(&rec, w).unwrap();
     assert_eq!(impacts.height() as u64, a.impacts);
     assert!(impacts.column("angle_deg").unwrap().f64().unwrap().into_no_null_iter().all(|x| (0.0..=90.0).contains(&x)));
+}
+
+#[test]
+fn the_parallel_analysis_is_the_sequential_one_for_any_thread_count() {
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n400"),
+        &["run.warmup_s=0.2".into(), "run.duration_s=1.0".into()],
+    )
+    .unwrap();
+    let path = temp("parallel.mcap");
+    let options = RecorderOptions { keyframe_interval_s: 0.05, ..RecorderOptions::default() };
+    session::record(&cfg, &path, &options, 1.0, &mut ()).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let opts = Options { sample_dt_s: 2e-3, ..Options::paper(w) };
+    let run = |jobs, segment_events| analyse_with(&rec, &opts, Parallelism { jobs, segment_events }, |_, _| {}).unwrap();
+    let sequential = run(0, 0);
+    assert!(sequential.impacts > 1000, "{} impacts", sequential.impacts);
+    let two = run(2, 5_000);
+    let three = run(3, 5_000);
+    let one_segment_each = run(2, 0);
+    // Bit for bit whatever the number of threads, for the same segments.
+    assert_eq!(serde_json::to_string(&two).unwrap(), serde_json::to_string(&three).unwrap());
+    assert_eq!(serde_json::to_string(&two).unwrap(), serde_json::to_string(&run(1, 5_000)).unwrap());
+    for a in [&two, &one_segment_each] {
+        // Counts exactly as the sequential pass; sums up to round-off.
+        assert_eq!(a.impacts, sequential.impacts);
+        assert_eq!(a.nr_cover.counts, sequential.nr_cover.counts);
+        assert_eq!(a.nr_sonotrode.counts, sequential.nr_sonotrode.counts);
+        assert_eq!(a.angle_cover.counts, sequential.angle_cover.counts);
+        assert_eq!(a.angle_cover_region_1.counts, sequential.angle_cover_region_1.counts);
+        assert_eq!(a.angle_cover_region_2.counts, sequential.angle_cover_region_2.counts);
+        assert_eq!(a.vz_cover.counts, sequential.vz_cover.counts);
+        assert_eq!(a.impact_map.x_m, sequential.impact_map.x_m);
+        assert_eq!(a.z_profile.count, sequential.z_profile.count);
+        assert_eq!(a.rz_field.count, sequential.rz_field.count);
+        assert_eq!(a.rz_field.frames, sequential.rz_field.frames);
+        assert_eq!(a.rz_field.frames, 500.0);
+        for (x, y) in a.rz_field.sum_v2.iter().zip(&sequential.rz_field.sum_v2) {
+            assert!((x - y).abs() <= 1e-9 * y.abs().max(1e-12), "{x} vs {y}");
+        }
+        assert!((a.vz_cover.mean - sequential.vz_cover.mean).abs() < 1e-12);
+    }
 }

@@ -300,14 +300,8 @@ impl Recording {
     /// without reading the chunks before it (complete files), or by a linear scan.
     pub fn replay_from(&self, t: f64) -> Result<Replayer<'_>, RecordError> {
         let Some(summary) = &self.summary else { return Ok(self.replay()) };
-        let key_channel = summary
-            .channels
-            .values()
-            .find(|c| c.topic == KEYFRAMES_TOPIC)
-            .map(|c| c.id)
-            .ok_or_else(|| self.corrupt("no keyframe channel"))?;
-        let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
-        chunks.sort_by_key(|c| c.chunk_start_offset);
+        let key_channel = self.keyframe_channel(summary)?;
+        let chunks = sorted_chunks(summary);
         // Keyframes close their chunk: the wanted chunk is the last one holding a keyframe
         // and ending at or before t.
         let t_ns = nanos(t);
@@ -315,7 +309,67 @@ impl Recording {
             .iter()
             .rposition(|c| c.message_index_offsets.contains_key(&key_channel) && c.message_end_time <= t_ns)
             .unwrap_or(0);
-        let tail: Vec<mcap::records::ChunkIndex> = chunks[start..].iter().map(|c| (*c).clone()).collect();
+        self.replay_chunks(summary, chunks[start..].iter().map(|c| (*c).clone()).collect())
+    }
+
+    /// The recording cut at its keyframes into stretches that replay on their own, each
+    /// with at least `min_events` collisions (but the last), in time order; `None` for a
+    /// file without a summary section, which only replays from its start.
+    ///
+    /// Segment k runs from its first keyframe to the first keyframe of segment k + 1. Its
+    /// replay ([`Recording::replay_segment`]) starts from that keyframe and yields exactly
+    /// the events after it and up to the next segment's keyframe, so that a recording is
+    /// analysed in parallel, segment by segment, with results independent of the order.
+    pub fn segments(&self, min_events: u64) -> Result<Option<Vec<Segment>>, RecordError> {
+        let Some(summary) = &self.summary else { return Ok(None) };
+        let key_channel = self.keyframe_channel(summary)?;
+        let chunks = sorted_chunks(summary);
+        let keyed: Vec<usize> = (0..chunks.len()).filter(|&k| chunks[k].message_index_offsets.contains_key(&key_channel)).collect();
+        let Some(&first) = keyed.first() else { return Err(self.corrupt("no keyframe to replay from")) };
+        let mut segments = Vec::new();
+        let (mut start, mut events) = (first, 0u64);
+        for k in first + 1..chunks.len() {
+            // Uncompressed bytes over the record size: close enough to count events.
+            events += chunks[k].uncompressed_size / crate::layout::COLLISION_RECORD_LEN as u64;
+            let last = k + 1 == chunks.len();
+            if (keyed.binary_search(&k).is_ok() && events >= min_events) || last {
+                segments.push(Segment {
+                    from_s: chunks[start].message_end_time as f64 * 1e-9,
+                    to_s: chunks[k].message_end_time as f64 * 1e-9,
+                    chunks: chunks[start..=k].iter().map(|c| (*c).clone()).collect(),
+                });
+                (start, events) = (k, 0);
+            }
+        }
+        if segments.is_empty() {
+            // A keyframe alone (a run of zero length).
+            segments.push(Segment {
+                from_s: chunks[first].message_end_time as f64 * 1e-9,
+                to_s: chunks[first].message_end_time as f64 * 1e-9,
+                chunks: vec![chunks[first].clone()],
+            });
+        }
+        Ok(Some(segments))
+    }
+
+    /// Replays one segment: from its first keyframe to the first of the next segment.
+    pub fn replay_segment(&self, segment: &Segment) -> Result<Replayer<'_>, RecordError> {
+        let summary = self.summary.as_ref().ok_or_else(|| self.corrupt("segments need the summary section"))?;
+        self.replay_chunks(summary, segment.chunks.clone())
+    }
+
+    fn keyframe_channel(&self, summary: &mcap::Summary) -> Result<u16, RecordError> {
+        summary
+            .channels
+            .values()
+            .find(|c| c.topic == KEYFRAMES_TOPIC)
+            .map(|c| c.id)
+            .ok_or_else(|| self.corrupt("no keyframe channel"))
+    }
+
+    /// A replay of the given chunks, read through the chunk index and decompressed in the
+    /// calling thread (so that several replays run side by side).
+    fn replay_chunks(&self, summary: &mcap::Summary, tail: Vec<mcap::records::ChunkIndex>) -> Result<Replayer<'_>, RecordError> {
         let mut channels = Channels::default();
         for c in summary.channels.values() {
             if let Some(schema) = &c.schema {
@@ -675,6 +729,24 @@ fn read_metadata(map: &[u8]) -> Result<BTreeMap<String, String>, String> {
         }
     }
     Err(format!("no `{METADATA_NAME}` metadata record before its first chunk"))
+}
+
+/// Chunks sorted by their place in the file.
+fn sorted_chunks(summary: &mcap::Summary) -> Vec<&mcap::records::ChunkIndex> {
+    let mut chunks: Vec<&mcap::records::ChunkIndex> = summary.chunk_indexes.iter().collect();
+    chunks.sort_by_key(|c| c.chunk_start_offset);
+    chunks
+}
+
+/// A stretch of a finished recording between two keyframes (see [`Recording::segments`]).
+#[derive(Clone, Debug)]
+pub struct Segment {
+    /// Time of its first keyframe, s, to the nanosecond (the chunk index's resolution).
+    pub from_s: f64,
+    /// Time of the next segment's first keyframe (or of the recording's last message), s,
+    /// to the nanosecond.
+    pub to_s: f64,
+    chunks: Vec<mcap::records::ChunkIndex>,
 }
 
 /// A collision with the full states of the spheres involved, rebuilt by replay.

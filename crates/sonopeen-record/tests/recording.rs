@@ -232,3 +232,44 @@ fn recorder_options_are_validated() {
     let e = Recorder::create(&temp("bad-options.mcap"), &cfg, &bad).err().unwrap();
     assert!(e.to_string().contains("keyframe_interval_s"), "{e}");
 }
+
+#[test]
+fn segments_replay_on_their_own_and_together_give_the_whole_replay() {
+    // Small chunks (256 KiB) and keyframes every 0.05 s: many chunks per segment.
+    let path = record(&config("table1-n400", 0.6), "segments.mcap");
+    let rec = Recording::open(&path).unwrap();
+    let whole: Vec<_> = rec.replay().map(|e| e.unwrap()).collect();
+    for min_events in [0u64, 5_000, 40_000, u64::MAX] {
+        let segments = rec.segments(min_events).unwrap().expect("a complete file has segments");
+        assert!(!segments.is_empty());
+        if min_events == 0 {
+            // One segment per keyframe interval: 0.7 s / 0.05 s.
+            assert_eq!(segments.len(), 14, "{segments:?}");
+        }
+        if min_events == u64::MAX {
+            assert_eq!(segments.len(), 1);
+        }
+        let mut joined = Vec::new();
+        for (k, s) in segments.iter().enumerate() {
+            assert!(s.to_s >= s.from_s);
+            if k > 0 {
+                assert_eq!(s.from_s, segments[k - 1].to_s, "segments meet");
+            }
+            let mut replay = rec.replay_segment(s).unwrap();
+            assert!(!replay.is_exhausted().unwrap() || k + 1 == segments.len());
+            assert!((replay.time() - s.from_s).abs() < 1e-9, "starts at its keyframe");
+            for e in replay {
+                let e = e.unwrap();
+                assert!(e.record.time_s > s.from_s - 1e-9 && e.record.time_s <= s.to_s + 1e-9);
+                joined.push(e);
+            }
+        }
+        assert_eq!(joined.len(), whole.len(), "min_events {min_events}");
+        assert!(joined == whole, "segment replays differ from the whole replay (min_events {min_events})");
+    }
+    // A cut-off file has no summary, hence no segments.
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = temp("segments-cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    assert!(Recording::open(&cut).unwrap().segments(0).unwrap().is_none());
+}

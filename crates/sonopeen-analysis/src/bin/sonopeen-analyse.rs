@@ -145,9 +145,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 };
                 let n = files.len() as f64;
                 let a = analyse(&rec, &options, |stage, t| {
-                    let frac = ((t - w.from) / w.duration()).clamp(0.0, 1.0);
-                    let pass = if stage == "impacts" { 0.0 } else { 0.5 };
-                    bar.set_position((1000.0 * (k as f64 + pass + 0.5 * frac) / n) as u64);
+                    // One pass over the recording (warm-up included), in simulated time.
+                    let end = rec.config().run.warmup_s + rec.config().run.duration_s;
+                    let frac = (t / end).clamp(0.0, 1.0);
+                    bar.set_position((1000.0 * (k as f64 + frac) / n) as u64);
                     bar.set_message(format!("{name}: {stage}, t = {t:.3} s"));
                 })
                 .with_context(|| format!("analysing {}", file.display()))?;
@@ -218,24 +219,60 @@ fn bench(file: &Path, sample_dt: f64) -> anyhow::Result<()> {
     }
     let s = t.elapsed().as_secs_f64();
     println!("  replay (full states) {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB", s, m as f64 / s / 1e6, peak_rss_mib());
+    let parallel = sonopeen_analysis::Parallelism::default();
+    if let Some(segments) = rec.segments(parallel.segment_events)? {
+        // The segments of the recording replayed side by side, as the analysis does.
+        let t = Instant::now();
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let counted: u64 = std::thread::scope(|scope| {
+            let workers: Vec<_> = (0..parallel.jobs)
+                .map(|_| {
+                    scope.spawn(|| -> Result<u64, sonopeen_record::RecordError> {
+                        let mut m = 0u64;
+                        while let Some(seg) = segments.get(next.fetch_add(1, std::sync::atomic::Ordering::Relaxed)) {
+                            for e in rec.replay_segment(seg)? {
+                                e?;
+                                m += 1;
+                            }
+                        }
+                        Ok(m)
+                    })
+                })
+                .collect();
+            workers.into_iter().map(|w| w.join().expect("no panic")).sum::<Result<u64, _>>()
+        })?;
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "  replay, {} segments on {} threads {:>6.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB",
+            segments.len(),
+            parallel.jobs,
+            s,
+            counted as f64 / s / 1e6,
+            peak_rss_mib()
+        );
+    }
     let w = Window::after_warmup(&rec);
     let t = Instant::now();
     let mut rows = 0usize;
     let impacts = tables::impacts_chunked(&rec, w, |df| { rows += df.height(); Ok(()) }, |_| {})?;
     let s = t.elapsed().as_secs_f64();
     println!("  impacts table        {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB  ({impacts} impacts)", s, m as f64 / s / 1e6, peak_rss_mib());
-    let t = Instant::now();
     let options = Options { sample_dt_s: sample_dt, ..Options::paper(w) };
-    let a = analyse(&rec, &options, |_, _| {})?;
-    let s = t.elapsed().as_secs_f64();
-    println!(
-        "  full analysis        {:>8.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB  (both passes, {} samples every {} s)",
-        s,
-        m as f64 / s / 1e6,
-        peak_rss_mib(),
-        a.z_profile.count.iter().sum::<f64>(),
-        sample_dt
-    );
+    for jobs in [parallel.jobs, 1] {
+        let t = Instant::now();
+        let a = sonopeen_analysis::analyse_with(&rec, &options, sonopeen_analysis::Parallelism { jobs, ..parallel }, |_, _| {})?;
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "  full analysis, {jobs} thread{} {:>6.3} s  {:>7.2} M events/s    peak RSS {:.0} MiB  (one pass: {} impacts, {} sphere samples every {} s)",
+            if jobs == 1 { " " } else { "s" },
+            s,
+            m as f64 / s / 1e6,
+            peak_rss_mib(),
+            a.impacts,
+            a.z_profile.count.iter().sum::<f64>(),
+            sample_dt
+        );
+    }
     Ok(())
 }
 
