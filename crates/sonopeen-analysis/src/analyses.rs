@@ -184,10 +184,28 @@ impl Distribution {
 
     /// Adds the rows of a chunk that pass `filter`, taking `value`.
     pub fn add(&mut self, df: &DataFrame, filter: Expr, value: Expr) -> Result<(), AnalysisError> {
-        add_histogram(df, filter.clone(), value.clone(), self.lo, self.width, &mut self.counts)?;
-        let s = df.clone().lazy().filter(filter).select([value.clone().sum().alias("s"), value.count().cast(DataType::Float64).alias("n")]).collect()?;
-        self.sum += s.column("s")?.f64()?.get(0).unwrap_or(0.0);
-        self.samples += s.column("n")?.f64()?.get(0).unwrap_or(0.0);
+        // One query: per bin, the count and Σ value; bins out of range still count
+        // towards the mean and the number of samples.
+        let out = df
+            .clone()
+            .lazy()
+            .filter(filter)
+            .select([((value.clone() - lit(self.lo)) / lit(self.width)).floor().cast(DataType::Int64).alias("bin"), value.alias("x")])
+            .group_by([col("bin")])
+            .agg([len().cast(DataType::Float64).alias("n"), col("x").sum().alias("s")])
+            .sort(["bin"], SortMultipleOptions::default())
+            .collect()?;
+        let bins = out.column("bin")?.i64()?;
+        let n = out.column("n")?.f64()?;
+        let sums = out.column("s")?.f64()?;
+        for ((b, c), x) in bins.iter().zip(n.iter()).zip(sums.iter()) {
+            let (Some(c), Some(x)) = (c, x) else { continue };
+            self.samples += c;
+            self.sum += x;
+            if let Some(b) = b.filter(|&b| b >= 0 && (b as usize) < self.counts.len()) {
+                self.counts[b as usize] += c;
+            }
+        }
         Ok(())
     }
 
@@ -260,15 +278,19 @@ impl FieldGrid {
         let (nr, nz) = (self.nr(), self.nz());
         let dr = self.r_edges_m[1] - self.r_edges_m[0];
         let (z0, dz) = (self.z_edges_m[0], self.z_edges_m[1] - self.z_edges_m[0]);
+        // One key per cell, cell = iz nr + ir, with the radial index clamped against edge
+        // round-off (a centre exactly at the outermost radius) and heights outside the
+        // grid sent to −1 and dropped.
+        let ir = (col("r_m") / lit(dr)).floor().cast(DataType::Int64).clip(lit(0i64), lit(nr as i64 - 1));
+        let iz = ((col("z_m") - lit(z0)) / lit(dz)).floor().cast(DataType::Int64).clip_min(lit(0i64));
         let out = df
             .clone()
             .lazy()
             .with_columns([
-                (col("r_m") / lit(dr)).floor().cast(DataType::Int64).alias("ir"),
-                ((col("z_m") - lit(z0)) / lit(dz)).floor().cast(DataType::Int64).alias("iz"),
+                when(iz.clone().lt(lit(nz as i64))).then(iz * lit(nr as i64) + ir).otherwise(lit(-1i64)).alias("cell"),
                 (col("vx_m_s") * col("vx_m_s") + col("vy_m_s") * col("vy_m_s") + col("vz_m_s") * col("vz_m_s")).alias("v2"),
             ])
-            .group_by([col("ir"), col("iz")])
+            .group_by([col("cell")])
             .agg([
                 len().cast(DataType::Float64).alias("n"),
                 col("v_r_m_s").sum().alias("vr"),
@@ -276,20 +298,14 @@ impl FieldGrid {
                 col("v_phi_m_s").sum().alias("vphi"),
                 col("v2").sum().alias("v2"),
             ])
+            .sort(["cell"], SortMultipleOptions::default())
             .collect()?;
-        let ir = out.column("ir")?.i64()?;
-        let iz = out.column("iz")?.i64()?;
+        let cells = out.column("cell")?.i64()?;
         let get = |name: &str| -> Result<Vec<f64>, AnalysisError> { Ok(out.column(name)?.f64()?.into_no_null_iter().collect()) };
         let (n, vr, vz, vphi, v2) = (get("n")?, get("vr")?, get("vz")?, get("vphi")?, get("v2")?);
-        for (k, (a, b)) in ir.iter().zip(iz.iter()).enumerate() {
-            let (Some(a), Some(b)) = (a, b) else { continue };
-            // Clamp edge round-off (a centre exactly at the outermost radius or height).
-            let a = (a.max(0) as usize).min(nr - 1);
-            let b = b.max(0) as usize;
-            if b >= nz {
-                continue;
-            }
-            let cell = b * nr + a;
+        for (k, cell) in cells.iter().enumerate() {
+            let Some(cell) = cell.filter(|&c| c >= 0) else { continue };
+            let cell = cell as usize;
             self.count[cell] += n[k];
             self.sum_vr[cell] += vr[k];
             self.sum_vz[cell] += vz[k];
@@ -298,6 +314,23 @@ impl FieldGrid {
         }
         self.frames += frames as f64;
         Ok(())
+    }
+
+    /// Adds the sums of a grid with the same z bins, each z row summed over its r cells
+    /// into this grid's r range (a profile along z, when this grid has one r cell).
+    pub fn add_columns_of(&mut self, other: &FieldGrid) {
+        let (nr, onr) = (self.nr(), other.nr());
+        debug_assert_eq!(self.z_edges_m, other.z_edges_m);
+        for c in 0..other.count.len() {
+            let (iz, ir) = (c / onr, c % onr);
+            let cell = iz * nr + (ir * nr / onr);
+            self.count[cell] += other.count[c];
+            self.sum_vr[cell] += other.sum_vr[c];
+            self.sum_vz[cell] += other.sum_vz[c];
+            self.sum_vphi[cell] += other.sum_vphi[c];
+            self.sum_v2[cell] += other.sum_v2[c];
+        }
+        self.frames += other.frames;
     }
 
     /// Adds another part's sums (same grid).
@@ -501,7 +534,6 @@ impl Part {
     }
 
     fn add_samples(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {
-        self.z_profile.add(df, frames)?;
         self.rz_field.add(df, frames)
     }
 
@@ -514,7 +546,6 @@ impl Part {
         self.angle_2.merge(&o.angle_2);
         self.vz.merge(&o.vz);
         self.map.merge(&o.map);
-        self.z_profile.merge(&o.z_profile);
         self.rz_field.merge(&o.rz_field);
     }
 }
@@ -706,7 +737,9 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
             })?;
         }
     }
-    let Part { impacts, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, z_profile, rz_field } = whole;
+    let Part { impacts, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, mut z_profile, rz_field } = whole;
+    // The z profile is the (r, z) grid summed over r: the same samples in the same z bins.
+    z_profile.add_columns_of(&rz_field);
     for d in [&mut a_all, &mut a_1, &mut a_2, &mut vz] {
         d.finish();
     }
