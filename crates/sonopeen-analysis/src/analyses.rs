@@ -61,7 +61,13 @@ impl Selection {
     }
 
     fn expr(&self, window: Window) -> Expr {
-        let mut e = in_window(window).and(col("wall").eq(lit(self.wall)));
+        in_window(window).and(col("wall").eq(lit(self.wall))).and(self.origin_expr())
+    }
+
+    /// The condition on where the spheres came from alone (true if none), for rows
+    /// already restricted to the wall and the window.
+    fn origin_expr(&self) -> Expr {
+        let mut e = lit(true);
         match self.from_above_z0 {
             Some(true) => e = e.and(col("from_z_m").gt(lit(self.z0_m))),
             Some(false) => e = e.and(col("from_z_m").lt_eq(lit(self.z0_m))),
@@ -100,6 +106,12 @@ impl RadialFrequency {
     pub fn add(&mut self, df: &DataFrame, sel: &Selection, window: Window) -> Result<(), AnalysisError> {
         let dr = 1e-3 * (self.edges_mm[1] - self.edges_mm[0]);
         add_histogram(df, sel.expr(window), col("r_m"), 0.0, dr, &mut self.counts)
+    }
+
+    /// Adds every impact of a chunk already restricted to this wall and the window.
+    pub fn add_all(&mut self, df: &DataFrame) -> Result<(), AnalysisError> {
+        let dr = 1e-3 * (self.edges_mm[1] - self.edges_mm[0]);
+        add_histogram(df, lit(true), col("r_m"), 0.0, dr, &mut self.counts)
     }
 
     /// Adds another part's counts (same annuli).
@@ -524,13 +536,17 @@ impl Part {
     fn add_impacts(&mut self, df: &DataFrame, p: &Plan) -> Result<(), AnalysisError> {
         let w = p.window;
         self.impacts += df.height() as u64;
-        self.nr_cover.add(df, &p.cover, w)?;
-        self.nr_sonotrode.add(df, &Selection::wall("sonotrode"), w)?;
-        self.angle_all.add(df, p.cover.expr(w), col("angle_deg"))?;
-        self.angle_1.add(df, p.region_1.expr(w), col("angle_deg"))?;
-        self.angle_2.add(df, p.region_2.expr(w), col("angle_deg"))?;
-        self.vz.add(df, p.cover.expr(w), col("v_z_m_s"))?;
-        self.map.add(df, p.map_window)
+        // Each wall's impacts in the window, filtered once; the cover's analyses then run
+        // on its third of the rows.
+        let on = |sel: &Selection| df.clone().lazy().filter(sel.expr(w)).collect();
+        let (cover, sonotrode) = (on(&p.cover)?, on(&Selection::wall("sonotrode"))?);
+        self.nr_cover.add_all(&cover)?;
+        self.nr_sonotrode.add_all(&sonotrode)?;
+        self.angle_all.add(&cover, lit(true), col("angle_deg"))?;
+        self.angle_1.add(&cover, p.region_1.origin_expr(), col("angle_deg"))?;
+        self.angle_2.add(&cover, p.region_2.origin_expr(), col("angle_deg"))?;
+        self.vz.add(&cover, lit(true), col("v_z_m_s"))?;
+        self.map.add(&cover, p.map_window)
     }
 
     fn add_samples(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {

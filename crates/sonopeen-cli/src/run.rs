@@ -164,6 +164,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         if let Some(s) = args.stats_interval {
             options.stats_interval_s = s;
         }
+        options.compress = !args.uncompressed;
         let end = config.run.warmup_s + config.run.duration_s;
         let mut live = LiveViz::open(args, &config, &name)?;
         let step = slice(end, live.as_ref());

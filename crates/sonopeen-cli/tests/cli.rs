@@ -188,3 +188,28 @@ fn view_converts_and_run_streams_live() {
     assert_eq!(std::fs::read(&rrd).unwrap(), bytes);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn uncompressed_recordings_are_larger_and_hold_the_same_collisions() {
+    let dir = std::env::temp_dir().join(format!("sonopeen-cli-raw-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (z, u) = (dir.join("z.mcap"), dir.join("u.mcap"));
+    for (file, extra) in [(&z, None), (&u, Some("--uncompressed"))] {
+        let mut args = vec!["run", "--preset", "table1-n200", "--set", "run.warmup_s=0.05", "--duration", "0.2", "--quiet", "--out", file.to_str().unwrap()];
+        args.extend(extra);
+        let (ok, _, err) = sonopeen(&args);
+        assert!(ok, "{err}");
+    }
+    let count = |f: &std::path::Path| {
+        let (ok, out, err) = sonopeen(&["info", "--json", f.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        (v["collisions"].as_u64().unwrap(), v["file_bytes"].as_u64().unwrap())
+    };
+    let ((cz, bz), (cu, bu)) = (count(&z), count(&u));
+    assert_eq!(cz, cu);
+    assert!(bu > bz, "{bu} vs {bz} bytes");
+    let (ok, _, err) = sonopeen(&["run", "--resume", z.to_str().unwrap(), "--uncompressed"]);
+    assert!(!ok && err.contains("--uncompressed"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

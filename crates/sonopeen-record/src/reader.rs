@@ -538,6 +538,8 @@ impl Recording {
             stats_interval_s: get(m, "stats_interval_s", d.stats_interval_s),
             block_events: get(m, "block_events", d.block_events),
             chunk_size_bytes: get(m, "chunk_size_bytes", d.chunk_size_bytes),
+            // Recordings before this key were all compressed.
+            compress: m.get("compression").is_none_or(|c| c != "none"),
             compression_level: get(m, "compression_level", d.compression_level),
             compression_threads: get(m, "compression_threads", d.compression_threads),
         }
@@ -835,8 +837,18 @@ impl<'a> Replayer<'a> {
         flight(s.r, s.v, self.g, t - s.t, s.sliding.then_some(self.rw))
     }
 
-    /// Fills `pending` with the next block; false at the end.
+    /// Makes sure a record is ready in the current block, reading the next block if
+    /// needed; false at the end.
+    #[inline(always)]
     fn refill(&mut self) -> Result<bool, RecordError> {
+        if self.next < self.block.len() {
+            return Ok(true);
+        }
+        self.next_block()
+    }
+
+    #[inline(never)]
+    fn next_block(&mut self) -> Result<bool, RecordError> {
         while self.next >= self.block.len() {
             let Some(item) = self.items.next() else { return Ok(false) };
             match item? {
@@ -865,6 +877,7 @@ impl<'a> Replayer<'a> {
     /// The next event if it happens at or before `t` (replayed), or `None`, leaving it
     /// unread, when it comes later or the recording ends. With [`Replayer::states_at`],
     /// this lets a consumer see both the events up to an instant and the states at it.
+    #[inline]
     pub fn next_until(&mut self, t: f64) -> Result<Option<ReplayEvent>, RecordError> {
         if !self.refill()? {
             if !self.started {
@@ -907,6 +920,7 @@ impl<'a> Replayer<'a> {
         Ok(())
     }
 
+    #[inline(always)]
     fn apply(&mut self, r: CollisionRecord) -> Result<ReplayEvent, RecordError> {
         let n = self.states.len() as u32;
         let grazing = r.flags & FLAG_GRAZING != 0;
@@ -950,6 +964,7 @@ impl<'a> Replayer<'a> {
         Ok(ReplayEvent { record: r, r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity })
     }
 
+    #[inline(always)]
     fn next_event(&mut self) -> Result<Option<ReplayEvent>, RecordError> {
         if !self.refill()? {
             return Ok(None);
@@ -963,6 +978,7 @@ impl<'a> Replayer<'a> {
 impl Iterator for Replayer<'_> {
     type Item = Result<ReplayEvent, RecordError>;
 
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
         self.next_event().transpose()
     }

@@ -273,3 +273,30 @@ fn segments_replay_on_their_own_and_together_give_the_whole_replay() {
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     assert!(Recording::open(&cut).unwrap().segments(0).unwrap().is_none());
 }
+
+#[test]
+fn uncompressed_recordings_hold_the_same_events_and_resume_bit_for_bit() {
+    let cfg = config("table1-n400", 0.3);
+    let zstd = record(&cfg, "zstd.mcap");
+    let raw = temp("raw.mcap");
+    let raw_options = RecorderOptions { compress: false, ..options() };
+    session::record(&cfg, &raw, &raw_options, 0.01, &mut ()).unwrap();
+    let (a, b) = (Recording::open(&zstd).unwrap(), Recording::open(&raw).unwrap());
+    assert!(b.file_bytes() > a.file_bytes(), "{} vs {} bytes", b.file_bytes(), a.file_bytes());
+    assert_eq!(b.metadata()["compression"], "none");
+    assert!(!b.recorder_options().compress && a.recorder_options().compress);
+    let ea: Vec<_> = a.replay().map(|e| e.unwrap()).collect();
+    let eb: Vec<_> = b.replay().map(|e| e.unwrap()).collect();
+    assert!(!ea.is_empty() && ea == eb);
+    // Its segments replay it whole too.
+    let joined: Vec<_> =
+        b.segments(0).unwrap().unwrap().iter().flat_map(|s| b.replay_segment(s).unwrap().map(|e| e.unwrap()).collect::<Vec<_>>()).collect();
+    assert!(joined == eb);
+    // Cut, and resumed uncompressed to the very same bytes.
+    let whole = std::fs::read(&raw).unwrap();
+    let cut = temp("raw-cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    drop(b);
+    session::resume(&cut, 0.01, &mut ()).unwrap();
+    assert!(std::fs::read(&cut).unwrap() == whole, "the resumed uncompressed file differs");
+}
