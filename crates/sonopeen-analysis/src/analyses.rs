@@ -579,7 +579,8 @@ fn analyse_part(
 ) -> Result<Part, AnalysisError> {
     use std::sync::atomic::Ordering;
     let per_chunk = (tables::CHUNK_ROWS / n.max(1)).max(1);
-    let mut samples = tables::SampleRows::default();
+    let mut samples = tables::SampleRows::with_capacity((per_chunk * n).min(times.len() * n));
+    let mut states = Vec::with_capacity(n);
     let (mut next, mut events) = (0usize, 0u64);
     loop {
         let t_sample = times.get(next).copied().unwrap_or(f64::INFINITY);
@@ -600,7 +601,8 @@ fn analyse_part(
             }
             None if next == times.len() => break,
             None => {
-                samples.add(t_sample, &replay.states_at(t_sample));
+                replay.states_into(t_sample, &mut states);
+                samples.add(t_sample, &states);
                 next += 1;
                 if samples.frames() >= per_chunk {
                     let (df, frames) = samples.take()?;

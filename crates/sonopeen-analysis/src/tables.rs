@@ -324,6 +324,11 @@ pub struct SampleRows {
 }
 
 impl SampleRows {
+    /// Room for `rows` rows without growing.
+    pub fn with_capacity(rows: usize) -> SampleRows {
+        SampleRows { cols: std::array::from_fn(|_| Vec::with_capacity(rows)), sphere: Vec::with_capacity(rows), frames: 0 }
+    }
+
     /// Rows so far.
     pub fn len(&self) -> usize {
         self.sphere.len()
@@ -352,7 +357,8 @@ impl SampleRows {
     /// The rows so far as a DataFrame, and the number of instants in it; the builder
     /// starts again empty.
     pub fn take(&mut self) -> PolarsResult<(DataFrame, usize)> {
-        let SampleRows { cols, sphere, frames } = std::mem::take(self);
+        let rows = self.len();
+        let SampleRows { cols, sphere, frames } = std::mem::replace(self, SampleRows::with_capacity(rows));
         let names = ["time_s", "x_m", "y_m", "z_m", "r_m", "vx_m_s", "vy_m_s", "vz_m_s", "v_r_m_s", "v_phi_m_s"];
         let mut columns: Vec<Column> = names.iter().zip(cols).map(|(name, c)| f64_column(name, c)).collect();
         columns.insert(1, UInt32Chunked::from_vec("sphere".into(), sphere).into_column());

@@ -135,8 +135,8 @@ pub struct RunArgs {
     /// Continue an interrupted recording from its last keyframe, in place.
     #[arg(long, value_name = "FILE.mcap", conflicts_with_all = ["out", "no_record"])]
     resume: Option<PathBuf>,
-    /// Store the recording's chunks uncompressed: about 18 % larger, replayed about twice
-    /// as fast (decompression is half of a replay's work).
+    /// Store the recording's chunks uncompressed: about 25 % larger, replayed about three
+    /// times as fast (zstd decompression is most of a replay's work).
     #[arg(long, conflicts_with_all = ["no_record", "resume"])]
     uncompressed: bool,
     /// Simulated time between keyframes, s (default 0.25).

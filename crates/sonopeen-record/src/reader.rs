@@ -822,12 +822,18 @@ impl<'a> Replayer<'a> {
 
     /// Every sphere's state at `t`, which must not precede the last event replayed.
     pub fn states_at(&self, t: f64) -> Vec<State> {
-        (0..self.states.len())
-            .map(|i| {
-                let (r, v) = self.flight_of(i, t);
-                State { r, v }
-            })
-            .collect()
+        let mut out = Vec::with_capacity(self.states.len());
+        self.states_into(t, &mut out);
+        out
+    }
+
+    /// [`Replayer::states_at`] into a buffer the caller keeps (cleared first).
+    pub fn states_into(&self, t: f64, out: &mut Vec<State>) {
+        out.clear();
+        out.extend((0..self.states.len()).map(|i| {
+            let (r, v) = self.flight_of(i, t);
+            State { r, v }
+        }));
     }
 
     /// Sphere i's position and velocity at t on its current flight (free or sliding).

@@ -24,8 +24,8 @@ pub struct RecorderOptions {
     /// Target uncompressed size of an MCAP chunk, bytes.
     pub chunk_size_bytes: u64,
     /// Compress chunks with zstd (the default). Uncompressed chunks make the file about
-    /// 18 % larger and its replay about twice as fast: decompression is half of a
-    /// replay's work.
+    /// 25 % larger (44 instead of 35 bytes per collision) and its replay about three times
+    /// as fast: zstd decompression is most of a replay's work.
     pub compress: bool,
     /// zstd level (0: zstd's default, 3).
     pub compression_level: u32,
