@@ -512,6 +512,8 @@ impl Default for Parallelism {
 #[derive(Clone)]
 struct Part {
     impacts: u64,
+    /// How far the replay of this part reached, s.
+    covered: f64,
     nr_cover: RadialFrequency,
     nr_sonotrode: RadialFrequency,
     angle_all: Distribution,
@@ -555,6 +557,7 @@ impl Part {
 
     fn merge(&mut self, o: &Part) {
         self.impacts += o.impacts;
+        self.covered = self.covered.max(o.covered);
         self.nr_cover.merge(&o.nr_cover);
         self.nr_sonotrode.merge(&o.nr_sonotrode);
         self.angle_all.merge(&o.angle_all);
@@ -582,12 +585,15 @@ fn analyse_part(
     let mut samples = tables::SampleRows::with_capacity((per_chunk * n).min(times.len() * n));
     let mut states = Vec::with_capacity(n);
     let (mut next, mut events) = (0usize, 0u64);
+    // Past the window's end, if the replay went there; otherwise how far it reaches.
+    let mut covered = None;
     loop {
         let t_sample = times.get(next).copied().unwrap_or(f64::INFINITY);
         match replay.next_until(t_sample)? {
             Some(e) => {
                 // Samples lie in the window: past its end, and past the last sample, stop.
                 if e.record.time_s >= plan.window.to && next == times.len() {
+                    covered = Some(e.record.time_s);
                     break;
                 }
                 rows.event(&e, plan.window);
@@ -600,6 +606,8 @@ fn analyse_part(
                 }
             }
             None if next == times.len() => break,
+            // A recording that ends early (cut off, or stopped): no states after its end.
+            None if replay.is_exhausted()? && t_sample > replay.covered_until() => break,
             None => {
                 replay.states_into(t_sample, &mut states);
                 samples.add(t_sample, &states);
@@ -618,6 +626,7 @@ fn analyse_part(
         let (df, frames) = samples.take()?;
         part.add_samples(&df, frames)?;
     }
+    part.covered = covered.unwrap_or_else(|| replay.covered_until());
     Ok(part)
 }
 
@@ -653,6 +662,7 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
     let nr = (rw / options.field_bin_m).ceil().max(1.0) as usize;
     let empty = Part {
         impacts: 0,
+        covered: f64::NEG_INFINITY,
         nr_cover: RadialFrequency::new("cover", rw, options.dr_m, w.duration()),
         nr_sonotrode: RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration()),
         angle_all: angle("impact angle on the cover, deg"),
@@ -755,7 +765,14 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
             })?;
         }
     }
-    let Part { impacts, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, mut z_profile, rz_field } = whole;
+    // A recording that ends inside the window (cut off, or stopped early) is normalised
+    // by the time it covers.
+    if whole.covered < w.to {
+        let covered = (whole.covered - w.from).max(0.0);
+        whole.nr_cover.duration_s = covered;
+        whole.nr_sonotrode.duration_s = covered;
+    }
+    let Part { impacts, covered: _, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, mut z_profile, rz_field } = whole;
     // The z profile is the (r, z) grid summed over r: the same samples in the same z bins.
     z_profile.add_columns_of(&rz_field);
     for d in [&mut a_all, &mut a_1, &mut a_2, &mut vz] {

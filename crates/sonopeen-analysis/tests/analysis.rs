@@ -355,3 +355,33 @@ fn the_parallel_analysis_is_the_sequential_one_for_any_thread_count() {
         assert!((a.vz_cover.mean - sequential.vz_cover.mean).abs() < 1e-12);
     }
 }
+
+#[test]
+fn a_recording_cut_off_inside_the_window_is_normalised_by_the_time_it_covers() {
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n200"),
+        &["run.warmup_s=0.1".into(), "run.duration_s=1.0".into()],
+    )
+    .unwrap();
+    let path = temp("cut-whole.mcap");
+    let options = RecorderOptions { keyframe_interval_s: 0.1, chunk_size_bytes: 64 << 10, ..RecorderOptions::default() };
+    session::record(&cfg, &path, &options, 1.0, &mut ()).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let cut = temp("cut-half.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let (whole, part) = (Recording::open(&path).unwrap(), Recording::open(&cut).unwrap());
+    assert!(!part.is_complete());
+    let a = analyse(&part, &Options { sample_dt_s: 5e-3, ..Options::paper(Window::after_warmup(&part)) }, |_, _| {}).unwrap();
+    // The cut file's replay ends at a keyframe (chunks close at keyframes), a multiple of 0.1 s.
+    let end = 0.1 + a.nr_cover.duration_s;
+    assert!(a.nr_cover.duration_s > 0.1 && a.nr_cover.duration_s < 0.95, "covers {} s", a.nr_cover.duration_s);
+    assert!(((end / 0.1).round() * 0.1 - end).abs() < 1e-9, "ends at {end} s");
+    let w = Window { from: 0.1, to: end };
+    let b = analyse(&whole, &Options { sample_dt_s: 5e-3, ..Options::paper(w) }, |_, _| {}).unwrap();
+    assert_eq!(a.impacts, b.impacts);
+    assert_eq!(a.nr_cover.counts, b.nr_cover.counts);
+    assert_eq!(a.nr_cover.n_per_mm2_s, b.nr_cover.n_per_mm2_s);
+    // No states sampled past the end of the cut file.
+    assert_eq!(a.rz_field.frames, b.rz_field.frames);
+    assert_eq!(a.rz_field.count, b.rz_field.count);
+}

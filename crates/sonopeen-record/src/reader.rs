@@ -789,6 +789,8 @@ pub struct Replayer<'a> {
     /// Keyframes met after the start, with the replayed states at their time (for checks).
     on_keyframe: Option<Box<dyn FnMut(&Keyframe, &[LazyState]) + 'a>>,
     time: f64,
+    /// Time of the latest keyframe read.
+    last_keyframe: f64,
 }
 
 impl<'a> Replayer<'a> {
@@ -805,6 +807,7 @@ impl<'a> Replayer<'a> {
             plate: Plate::new(&rec.config.sonotrode),
             on_keyframe: None,
             time: f64::NEG_INFINITY,
+            last_keyframe: f64::NEG_INFINITY,
         }
     }
 
@@ -866,6 +869,7 @@ impl<'a> Replayer<'a> {
                     }
                 }
                 Item::Keyframe(k) => {
+                    self.last_keyframe = self.last_keyframe.max(k.time);
                     if !self.started {
                         self.states = k.spheres.clone();
                         self.started = true;
@@ -901,6 +905,13 @@ impl<'a> Replayer<'a> {
     /// Simulated time of the last event replayed (of the starting keyframe before any).
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// How far the replay is known to be exact: the later of the last event replayed and
+    /// the last keyframe read. Once the replay is exhausted, states after this instant
+    /// would be extrapolated past the end of the recording (a run cut off or stopped).
+    pub fn covered_until(&self) -> f64 {
+        self.time.max(self.last_keyframe)
     }
 
     /// True once every event of the recording has been replayed.

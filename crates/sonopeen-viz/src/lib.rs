@@ -23,7 +23,7 @@
 //! | --- | --- | --- |
 //! | `chamber` | ViewCoordinates (static) | right-handed, z up |
 //! | `chamber/side_wall` | LineStrips3D (static) | the cylinder, as rims and generators |
-//! | `chamber/cover` | Mesh3D + LineStrips3D (static) | the cover (the peened sample), translucent |
+//! | `chamber/cover` | Mesh3D (static) | the cover (the peened sample), translucent (its rim is drawn with the side wall) |
 //! | `chamber/sonotrode` | Transform3D (per frame) | the sonotrode's height z_s(t) |
 //! | `chamber/sonotrode/plate` | Mesh3D (static) | the sonotrode's face, moving with it |
 //! | `chamber/spheres` | Points3D (per frame; radii static) | every sphere at its true radius, coloured by speed |
