@@ -167,12 +167,10 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Presets => {
-            for p in sonopeen_config::presets() {
-                println!("{:<18} {}", p.name, p.description());
-            }
-            Ok(())
+            let list: String = sonopeen_config::presets().map(|p| format!("{:<18} {}\n", p.name, p.description())).collect();
+            recording::emit(&list)
         }
-        Command::Config(args) => args.load(&[]).map(|c| print!("{}", sonopeen_config::to_toml(&c))),
+        Command::Config(args) => args.load(&[]).and_then(|c| recording::emit(&sonopeen_config::to_toml(&c))),
         Command::Run(args) => run::run(&args),
         Command::Info(args) => recording::info(&args),
         Command::Repair(args) => recording::repair(&args),
