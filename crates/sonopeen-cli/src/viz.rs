@@ -84,7 +84,7 @@ mod with_rerun {
             };
             // Small batches, so that a viewer watching the run sees it move.
             let options = Options { fps: args.rerun_fps, batch_frames: 10, ..Options::default() };
-            let stream = Stream::open(&target, config, name, options).map_err(fps_field("--rerun-fps"))?;
+            let stream = Stream::open(&target, config, name, options).map_err(flag_error(&[("fps", "--rerun-fps", 1.0)]))?;
             Ok(Some(LiveViz { live: Live::new(stream), target, wall: Instant::now() }))
         }
         pub fn frame_interval(&self) -> f64 {
@@ -123,12 +123,17 @@ mod with_rerun {
         }
     }
 
-    /// Names the command-line option for the options' `fps` field.
-    fn fps_field(flag: &'static str) -> impl Fn(sonopeen_viz::VizError) -> anyhow::Error {
+    /// An invalid option of the stream, named as the command line spells it: each entry is
+    /// (the options' field, the flag, the flag's unit over the field's).
+    fn flag_error(flags: &'static [(&'static str, &'static str, f64)]) -> impl Fn(sonopeen_viz::VizError) -> anyhow::Error {
         move |e| match e {
-            sonopeen_viz::VizError::Invalid { field: "fps", value, allowed } => {
-                anyhow::anyhow!("{flag} = {value} is not allowed: {allowed}")
-            }
+            sonopeen_viz::VizError::Invalid { field, value, allowed } => match flags.iter().find(|f| f.0 == field) {
+                Some(&(_, flag, scale)) => {
+                    let value = value.parse::<f64>().map_or(value, |v| (v * scale).to_string());
+                    anyhow::anyhow!("{flag} = {value} is not allowed: {allowed}")
+                }
+                None => sonopeen_viz::VizError::Invalid { field, value, allowed }.into(),
+            },
             e => e.into(),
         }
     }
@@ -170,14 +175,11 @@ mod with_rerun {
             }
             t => (t.clone(), None),
         };
-        let stream = Stream::open(&stream_target, recording.config(), &name, options).map_err(|e| match e {
-            sonopeen_viz::VizError::Invalid { field: "fps", value, allowed } => anyhow::anyhow!("--fps = {value} is not allowed: {allowed}"),
-            sonopeen_viz::VizError::Invalid { field: "mark_lifetime_s", value, allowed } => {
-                anyhow::anyhow!("--mark-lifetime-ms = {} is not allowed: {allowed}", value.parse::<f64>().map_or(value, |v| (v * 1e3).to_string()))
-            }
-            sonopeen_viz::VizError::Invalid { field: "speed_max_m_s", value, allowed } => anyhow::anyhow!("--speed-max = {value} is not allowed: {allowed}"),
-            e => e.into(),
-        })?;
+        let stream = Stream::open(&stream_target, recording.config(), &name, options).map_err(flag_error(&[
+            ("fps", "--fps", 1.0),
+            ("mark_lifetime_s", "--mark-lifetime-ms", 1e3),
+            ("speed_max_m_s", "--speed-max", 1.0),
+        ]))?;
         let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
         bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}").expect("static template"));
         let result = sonopeen_viz::convert(&recording, stream, Window { from_s: args.from, to_s: args.to }, &mut |t, end| {

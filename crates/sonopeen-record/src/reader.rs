@@ -771,6 +771,26 @@ pub struct ReplayEvent {
     pub wall_velocity: f64,
 }
 
+impl ReplayEvent {
+    /// Speed of approach along the contact normal, ≥ 0 for an impact, relative to the wall
+    /// (the sonotrode moves): what the restitution laws take, as
+    /// [`sonopeen_engine::Collision::normal_speed`] gives it for the engine's events.
+    pub fn normal_speed(&self) -> f64 {
+        let (v, r) = (self.v_i_before, self.r_i);
+        match self.record.event_kind() {
+            Some(EventKind::Pair) => {
+                let d = [self.r_j[0] - r[0], self.r_j[1] - r[1], self.r_j[2] - r[2]];
+                let u = [v[0] - self.v_j_before[0], v[1] - self.v_j_before[1], v[2] - self.v_j_before[2]];
+                (u[0] * d[0] + u[1] * d[1] + u[2] * d[2]) / (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+            }
+            Some(EventKind::SideWall) => (v[0] * r[0] + v[1] * r[1]) / (r[0] * r[0] + r[1] * r[1]).sqrt(),
+            Some(EventKind::Cover) => v[2],
+            Some(EventKind::Sonotrode) => self.wall_velocity - v[2],
+            None => f64::NAN,
+        }
+    }
+}
+
 /// Rebuilds states event by event. Each sphere's lazy state follows the engine's exactly:
 /// at an event the position is advanced by the same free-flight arithmetic and the
 /// velocity taken from the record.
@@ -921,19 +941,7 @@ impl<'a> Replayer<'a> {
 
     /// Replays every event up to and including `t`.
     pub fn advance_to(&mut self, t: f64) -> Result<(), RecordError> {
-        loop {
-            if !self.refill()? {
-                break;
-            }
-            let time = f64::from_le_bytes(self.block[self.next..self.next + 8].try_into().expect("8 bytes"));
-            if time > t {
-                break;
-            }
-            self.next_event()?;
-        }
-        if !self.started {
-            return Err(self.rec.corrupt("no keyframe to replay from"));
-        }
+        while self.next_until(t)?.is_some() {}
         Ok(())
     }
 

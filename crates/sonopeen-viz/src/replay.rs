@@ -3,7 +3,6 @@
 
 use crate::stream::{Impact, Stream, StreamStats};
 use crate::VizError;
-use sonopeen_engine::EventKind;
 use sonopeen_record::Recording;
 
 /// The stretch of simulated time to convert; `None` ends at the recording's own.
@@ -64,20 +63,11 @@ pub fn convert(
             return;
         }
         let Some(kind) = r.event_kind() else { return };
-        let normal_speed = match kind {
-            EventKind::Cover => e.v_i_before[2],
-            EventKind::Sonotrode => e.wall_velocity - e.v_i_before[2],
-            EventKind::SideWall => {
-                let [x, y, _] = e.r_i;
-                (e.v_i_before[0] * x + e.v_i_before[1] * y) / (x * x + y * y).sqrt()
-            }
-            EventKind::Pair => 0.0,
-        };
         stream.impact(&Impact {
             time: r.time_s,
             kind,
             position: e.r_i,
-            normal_speed,
+            normal_speed: e.normal_speed(),
             regularised: r.flags & sonopeen_record::layout::FLAG_REGULARISED != 0,
         });
     };

@@ -152,15 +152,15 @@ pub struct Stream {
     sonotrode_times: VecDeque<f64>,
     regularised: u64,
     stats: StreamStats,
-    last_event: f64,
 }
 
 impl Stream {
     /// Opens a stream of a run of `config` to `target`, with the chamber, the legend and
     /// the default blueprint. `name` names the recording in the viewer.
     pub fn open(target: &Target, config: &Config, name: &str, options: Options) -> Result<Stream, VizError> {
+        // Checked before the sink exists, so that bad input leaves no file behind.
         options.validate()?;
-        let chamber = Chamber::new(config)?;
+        Chamber::new(config)?;
         let builder = RecordingStreamBuilder::new("sonopeen").recording_name(name).with_blueprint(blueprint());
         let rec = match target {
             Target::Save(path) => builder.save(path).map_err(|source| VizError::Save { path: path.clone(), source })?,
@@ -173,12 +173,13 @@ impl Stream {
                 builder.connect_grpc_opts(url.clone())?
             }
         };
-        Stream::with_recording_stream(rec, chamber, config, options)
+        Stream::with_recording_stream(rec, config, options)
     }
 
     /// A stream over a recording stream made elsewhere (a memory sink, say).
-    pub fn with_recording_stream(rec: RecordingStream, chamber: Chamber, config: &Config, options: Options) -> Result<Stream, VizError> {
+    pub fn with_recording_stream(rec: RecordingStream, config: &Config, options: Options) -> Result<Stream, VizError> {
         options.validate()?;
+        let chamber = Chamber::new(config)?;
         let speed_max = options.speed_max_m_s.unwrap_or(chamber.plate_peak_speed).max(1e-12);
         let impact_speed_max = options.impact_speed_max_m_s.unwrap_or(chamber.plate_peak_speed).max(1e-12);
         let stream = Stream {
@@ -193,7 +194,6 @@ impl Stream {
             sonotrode_times: VecDeque::new(),
             regularised: 0,
             stats: StreamStats::default(),
-            last_event: f64::NEG_INFINITY,
         };
         stream.log_static(config)?;
         Ok(stream)
@@ -277,7 +277,6 @@ impl Stream {
     /// Takes one collision (in time order).
     pub fn impact(&mut self, e: &Impact) {
         self.stats.events += 1;
-        self.last_event = e.time;
         if e.regularised {
             self.regularised += 1;
         }
@@ -409,11 +408,6 @@ impl Stream {
     /// What has been sent so far.
     pub fn stats(&self) -> &StreamStats {
         &self.stats
-    }
-
-    /// Simulated time of the last collision taken.
-    pub fn last_event_time(&self) -> f64 {
-        self.last_event
     }
 }
 
