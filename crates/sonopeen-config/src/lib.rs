@@ -66,8 +66,8 @@ pub enum Source<'a> {
 pub enum Error {
     #[error("unknown preset `{name}`; the presets are: {available}")]
     UnknownPreset { name: String, available: String },
-    #[error("cannot read configuration file {path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("cannot read configuration file {path}: {reason}")]
+    Io { path: PathBuf, reason: std::io::Error },
     #[error("{origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("bad override `{arg}`: {why}")]
@@ -89,7 +89,7 @@ pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
     let (text, origin) = match source {
         Source::Preset(name) => (preset(name)?.toml.to_string(), format!("preset {name}")),
         Source::File(path) => (
-            std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?,
+            std::fs::read_to_string(path).map_err(|reason| Error::Io { path: path.to_path_buf(), reason })?,
             path.display().to_string(),
         ),
         Source::Text { toml, origin } => (toml.to_string(), origin.to_string()),

@@ -14,8 +14,8 @@ use std::sync::Arc;
 /// Why a recording cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
-    #[error("cannot open recording {path}: {source}")]
-    Open { path: PathBuf, source: std::io::Error },
+    #[error("cannot open recording {path}: {reason}")]
+    Open { path: PathBuf, reason: std::io::Error },
     #[error("{path} is empty: it is not a recording (was the run killed before it wrote anything?)")]
     Empty { path: PathBuf },
     #[error("{path} is not an MCAP file (its first bytes are not the MCAP magic)")]
@@ -91,14 +91,14 @@ impl Recording {
     /// killed) opens too; [`Recording::warning`] then says so.
     pub fn open(path: impl AsRef<Path>) -> Result<Recording, RecordError> {
         let path = path.as_ref().to_path_buf();
-        let file = File::open(&path).map_err(|source| RecordError::Open { path: path.clone(), source })?;
-        let len = file.metadata().map_err(|source| RecordError::Open { path: path.clone(), source })?.len();
+        let file = File::open(&path).map_err(|reason| RecordError::Open { path: path.clone(), reason })?;
+        let len = file.metadata().map_err(|reason| RecordError::Open { path: path.clone(), reason })?.len();
         if len == 0 {
             return Err(RecordError::Empty { path });
         }
         // SAFETY: the map is read-only; sonopeen never writes a recording in place, and a
         // file truncated under us by another process is the documented risk of mmap.
-        let map = unsafe { Mmap::map(&file) }.map_err(|source| RecordError::Open { path: path.clone(), source })?;
+        let map = unsafe { Mmap::map(&file) }.map_err(|reason| RecordError::Open { path: path.clone(), reason })?;
         if map.len() < mcap::MAGIC.len() || map[..mcap::MAGIC.len()] != *mcap::MAGIC {
             return Err(RecordError::NotMcap { path });
         }

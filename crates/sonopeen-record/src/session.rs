@@ -59,8 +59,8 @@ pub enum RunError {
     Record(#[from] RecordError),
     #[error("{0}")]
     Invalid(#[from] sonopeen_engine::ConfigError),
-    #[error("cannot move {from} to {to}: {source}")]
-    Rename { from: PathBuf, to: PathBuf, source: std::io::Error },
+    #[error("cannot move {from} to {to}: {reason}")]
+    Rename { from: PathBuf, to: PathBuf, reason: std::io::Error },
 }
 
 /// How a run ended.
@@ -201,6 +201,6 @@ pub fn resume(path: &Path, step: f64, monitor: &mut dyn Monitor) -> Result<(Simu
     let finished = rec.finish();
     let outcome = outcome?;
     finished?;
-    std::fs::rename(&tmp, path).map_err(|source| RunError::Rename { from: tmp.clone(), to: path.to_path_buf(), source })?;
+    std::fs::rename(&tmp, path).map_err(|reason| RunError::Rename { from: tmp.clone(), to: path.to_path_buf(), reason })?;
     Ok((sim, outcome))
 }

@@ -53,10 +53,10 @@ impl Default for RecorderOptions {
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
-    #[error("cannot create recording {path}: {source}")]
-    Create { path: PathBuf, source: std::io::Error },
-    #[error("cannot write recording {path}: {source}")]
-    Mcap { path: PathBuf, source: mcap::McapError },
+    #[error("cannot create recording {path}: {reason}")]
+    Create { path: PathBuf, reason: std::io::Error },
+    #[error("cannot write recording {path}: {reason}")]
+    Mcap { path: PathBuf, reason: mcap::McapError },
     #[error("invalid recorder option `{field}` = {value}: {allowed}")]
     Option { field: &'static str, value: String, allowed: &'static str },
 }
@@ -113,8 +113,8 @@ impl Recorder {
             return Err(WriteError::Option { field: "block_events", value: "0".into(), allowed: "at least 1" });
         }
         let p = path.to_path_buf();
-        let mcap_err = move |source| WriteError::Mcap { path: p.clone(), source };
-        let file = File::create(path).map_err(|source| WriteError::Create { path: path.to_path_buf(), source })?;
+        let mcap_err = move |reason| WriteError::Mcap { path: p.clone(), reason };
+        let file = File::create(path).map_err(|reason| WriteError::Create { path: path.to_path_buf(), reason })?;
         let mut writer = mcap::WriteOptions::new()
             .profile("sonopeen")
             .library(format!("sonopeen-record {}", env!("CARGO_PKG_VERSION")))
@@ -180,7 +180,7 @@ impl Recorder {
                 }
                 result
             })
-            .map_err(|source| WriteError::Create { path: path.to_path_buf(), source })?;
+            .map_err(|reason| WriteError::Create { path: path.to_path_buf(), reason })?;
         Ok(Recorder {
             path: path.to_path_buf(),
             tx: Some(tx),
@@ -210,7 +210,7 @@ impl Recorder {
             Some(Ok(Err(e))) => e,
             _ => WriteError::Create {
                 path: self.path.clone(),
-                source: std::io::Error::other("the recorder's writer thread stopped"),
+                reason: std::io::Error::other("the recorder's writer thread stopped"),
             },
         }
     }
@@ -262,7 +262,7 @@ impl Recorder {
         }
         match self.worker.take().map(|w| w.join()) {
             Some(Ok(result)) => result,
-            _ => Err(WriteError::Create { path: self.path.clone(), source: std::io::Error::other("the recorder's writer thread panicked") }),
+            _ => Err(WriteError::Create { path: self.path.clone(), reason: std::io::Error::other("the recorder's writer thread panicked") }),
         }
     }
 

@@ -26,8 +26,8 @@ pub enum VizError {
     /// An option out of its range.
     #[error("{field} = {value} is not allowed: {allowed}")]
     Invalid { field: &'static str, value: String, allowed: String },
-    #[error("cannot write the Rerun file {path}: {source}")]
-    Save { path: PathBuf, source: rerun::RecordingStreamError },
+    #[error("cannot write the Rerun file {path}: {reason}")]
+    Save { path: PathBuf, reason: rerun::RecordingStreamError },
     #[error("Rerun: {0}")]
     Rerun(#[from] rerun::RecordingStreamError),
     #[error("Rerun could not serialise a batch: {0}")]

@@ -163,7 +163,7 @@ impl Stream {
         Chamber::new(config)?;
         let builder = RecordingStreamBuilder::new("sonopeen").recording_name(name).with_blueprint(blueprint());
         let rec = match target {
-            Target::Save(path) => builder.save(path).map_err(|source| VizError::Save { path: path.clone(), source })?,
+            Target::Save(path) => builder.save(path).map_err(|reason| VizError::Save { path: path.clone(), reason })?,
             Target::Spawn => {
                 let options = viewer::spawn_options()?;
                 builder.spawn_opts(&options)?
