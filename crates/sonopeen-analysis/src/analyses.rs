@@ -1,33 +1,52 @@
-//! The quantities of Micoulaut et al. (2006), Figs 2–10, computed with Polars expressions
-//! on the tables of [`crate::tables`], chunk by chunk, into mergeable partial aggregates
-//! (counts and sums), so that memory does not grow with the recording.
+//! The quantities of Micoulaut et al. (2006), Figs 2–10, folded chunk by chunk into
+//! mergeable partial aggregates (counts and sums on fixed bins), so that memory does not
+//! grow with the recording.
+//!
+//! Impacts go through Polars: each chunk of the impacts table is filtered and binned by
+//! Polars expressions ([`Selection`], `bin_of`), and `fold_bins` adds the bin column
+//! into the counts. Sphere states take the one shortcut: at 0.7 samples per recorded
+//! event (N = 1000 sampled every 10 ms), building a samples table and reading it back
+//! would cost more than the replay itself, so [`FieldGrid::add_states`] folds each
+//! instant's states straight into the (r, z) grid. [`FieldGrid::add`] folds a samples
+//! table (an exported one, say) by Polars expressions into the same sums, and a test
+//! holds the two equal cell for cell, as it holds the analysis' N(R) and angle counts
+//! equal to those of the exported impacts table.
 
 use crate::tables::{self, AnalysisError, Window};
 use polars::prelude::*;
 use serde::Serialize;
 use sonopeen_record::Recording;
 
-/// Counts of `value` in bins [lo + k w, lo + (k+1) w), k < n, over the rows of `df` that
-/// pass `filter`, added into `counts`.
-fn add_histogram(df: &DataFrame, filter: Expr, value: Expr, lo: f64, width: f64, counts: &mut [f64]) -> Result<(), AnalysisError> {
-    let out = df
-        .clone()
-        .lazy()
-        .filter(filter)
-        .select([((value - lit(lo)) / lit(width)).floor().cast(DataType::Int64).alias("bin")])
-        .group_by([col("bin")])
-        .agg([len().cast(DataType::Float64).alias("n")])
-        .collect()?;
-    let bins = out.column("bin")?.i64()?;
-    let n = out.column("n")?.f64()?;
-    for (b, c) in bins.iter().zip(n.iter()) {
-        if let (Some(b), Some(c)) = (b, c) {
-            if b >= 0 && (b as usize) < counts.len() {
-                counts[b as usize] += c;
-            }
+/// The bin index of `value` in bins [lo + k w, lo + (k+1) w), as a column `bin`; −1 where
+/// `value` is NaN or missing (bins out of range are dropped by [`fold_bins`]).
+fn bin_of(value: Expr, lo: f64, width: f64) -> Expr {
+    ((value - lit(lo)) / lit(width)).floor().cast(DataType::Int64).fill_null(lit(-1i64)).alias("bin")
+}
+
+/// Folds a chunk into fixed bins: `add(k, row)` for every row whose `bin` column names
+/// a bin k < n. Polars computes the bins and the values, as expressions over whole
+/// columns; this loop only adds them up. On a fixed grid the bin index is the address
+/// of its sums, so a hash group-by — which finds the same groups by hashing every row
+/// and then gathers each group's rows — would do the same work several times slower.
+fn fold_bins(out: &DataFrame, n: usize, mut add: impl FnMut(usize, usize)) -> Result<(), AnalysisError> {
+    for (row, b) in out.column("bin")?.i64()?.into_no_null_iter().enumerate() {
+        if b >= 0 && (b as usize) < n {
+            add(b as usize, row);
         }
     }
     Ok(())
+}
+
+/// The values of a float column of a chunk, in row order.
+fn values(out: &DataFrame, name: &str) -> Result<Vec<f64>, AnalysisError> {
+    Ok(out.column(name)?.f64()?.into_no_null_iter().collect())
+}
+
+/// Counts of `value` in bins [lo + k w, lo + (k+1) w), k < n, over the rows of `df` that
+/// pass `filter`, added into `counts`.
+fn add_histogram(df: &DataFrame, filter: Expr, value: Expr, lo: f64, width: f64, counts: &mut [f64]) -> Result<(), AnalysisError> {
+    let out = df.clone().lazy().filter(filter).select([bin_of(value, lo, width)]).collect()?;
+    fold_bins(&out, counts.len(), |k, _| counts[k] += 1.0)
 }
 
 fn add_into(into: &mut [f64], from: &[f64]) {
@@ -196,29 +215,14 @@ impl Distribution {
 
     /// Adds the rows of a chunk that pass `filter`, taking `value`.
     pub fn add(&mut self, df: &DataFrame, filter: Expr, value: Expr) -> Result<(), AnalysisError> {
-        // One query: per bin, the count and Σ value; bins out of range still count
-        // towards the mean and the number of samples.
-        let out = df
-            .clone()
-            .lazy()
-            .filter(filter)
-            .select([((value.clone() - lit(self.lo)) / lit(self.width)).floor().cast(DataType::Int64).alias("bin"), value.alias("x")])
-            .group_by([col("bin")])
-            .agg([len().cast(DataType::Float64).alias("n"), col("x").sum().alias("s")])
-            .sort(["bin"], SortMultipleOptions::default())
-            .collect()?;
-        let bins = out.column("bin")?.i64()?;
-        let n = out.column("n")?.f64()?;
-        let sums = out.column("s")?.f64()?;
-        for ((b, c), x) in bins.iter().zip(n.iter()).zip(sums.iter()) {
-            let (Some(c), Some(x)) = (c, x) else { continue };
-            self.samples += c;
-            self.sum += x;
-            if let Some(b) = b.filter(|&b| b >= 0 && (b as usize) < self.counts.len()) {
-                self.counts[b as usize] += c;
-            }
-        }
-        Ok(())
+        // Per row, its bin and its value; rows out of range still count towards the mean
+        // and the number of samples.
+        let out = df.clone().lazy().filter(filter).select([bin_of(value.clone(), self.lo, self.width), value.alias("x")]).collect()?;
+        let x = values(&out, "x")?;
+        self.samples += x.len() as f64;
+        self.sum += x.iter().sum::<f64>();
+        let counts = &mut self.counts;
+        fold_bins(&out, counts.len(), |k, _| counts[k] += 1.0)
     }
 
     /// Adds another part's counts and sums (same bins).
@@ -255,6 +259,37 @@ impl Distribution {
     }
 }
 
+/// The cells of a [`FieldGrid`]: nr annuli of width dr from the axis, nz layers of
+/// height dz from z₀.
+#[derive(Clone, Copy)]
+struct Cells {
+    nr: usize,
+    nz: usize,
+    /// 1 / dr and 1 / dz: the cell of every sampled state is found by multiplying.
+    inv_dr: f64,
+    z0: f64,
+    inv_dz: f64,
+}
+
+impl Cells {
+    /// The cell of a sphere centre at radius r and height z: iz nr + ir with
+    /// ir = ⌊r (1/dr)⌋ clamped to [0, nr − 1] (a centre exactly on the outermost radius)
+    /// and iz = ⌊(z − z₀) (1/dz)⌋ clamped below at 0; None above the grid. The same
+    /// arithmetic as the Polars expression of [`FieldGrid::add`].
+    #[inline]
+    fn of(&self, r: f64, z: f64) -> Option<usize> {
+        if r.is_nan() || z.is_nan() {
+            return None;
+        }
+        // Truncation is the floor here: r / dr ≥ 0, and a negative (z − z₀) / dz, whose
+        // floor and truncation differ, is clamped to layer 0 either way (`floor` is a
+        // library call on baseline x86-64; `as` is one instruction).
+        let ir = ((r * self.inv_dr) as i64).clamp(0, self.nr as i64 - 1);
+        let iz = (((z - self.z0) * self.inv_dz) as i64).max(0);
+        (iz < self.nz as i64).then(|| iz as usize * self.nr + ir as usize)
+    }
+}
+
 /// Sums over sphere samples in bins of (r, z) or z: count, Σv, Σ|v|².
 #[derive(Clone, Debug, Serialize)]
 pub struct FieldGrid {
@@ -281,51 +316,74 @@ impl FieldGrid {
         self.r_edges_m.len() - 1
     }
 
+    fn cells(&self) -> Cells {
+        Cells {
+            nr: self.nr(),
+            nz: self.nz(),
+            inv_dr: 1.0 / (self.r_edges_m[1] - self.r_edges_m[0]),
+            z0: self.z_edges_m[0],
+            inv_dz: 1.0 / (self.z_edges_m[1] - self.z_edges_m[0]),
+        }
+    }
+
     fn nz(&self) -> usize {
         self.z_edges_m.len() - 1
     }
 
-    /// Adds one chunk of the samples table.
+    /// Adds one chunk of the samples table (see [`tables::samples`]): the same sums as
+    /// [`FieldGrid::add_states`] on the same states, with the cells and |v|² computed by
+    /// Polars expressions — for samples tables read back from Parquet or made up in tests.
     pub fn add(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {
-        let (nr, nz) = (self.nr(), self.nz());
-        let dr = self.r_edges_m[1] - self.r_edges_m[0];
-        let (z0, dz) = (self.z_edges_m[0], self.z_edges_m[1] - self.z_edges_m[0]);
+        let Cells { nr, nz, inv_dr, z0, inv_dz } = self.cells();
         // One key per cell, cell = iz nr + ir, with the radial index clamped against edge
         // round-off (a centre exactly at the outermost radius) and heights outside the
-        // grid sent to −1 and dropped.
-        let ir = (col("r_m") / lit(dr)).floor().cast(DataType::Int64).clip(lit(0i64), lit(nr as i64 - 1));
-        let iz = ((col("z_m") - lit(z0)) / lit(dz)).floor().cast(DataType::Int64).clip_min(lit(0i64));
+        // grid sent to −1 and dropped: the rule of [`Cells::of`].
+        let ir = (col("r_m") * lit(inv_dr)).floor().cast(DataType::Int64).clip(lit(0i64), lit(nr as i64 - 1));
+        let iz = ((col("z_m") - lit(z0)) * lit(inv_dz)).floor().cast(DataType::Int64).clip_min(lit(0i64));
         let out = df
             .clone()
             .lazy()
-            .with_columns([
-                when(iz.clone().lt(lit(nz as i64))).then(iz * lit(nr as i64) + ir).otherwise(lit(-1i64)).alias("cell"),
+            .select([
+                when(iz.clone().lt(lit(nz as i64))).then(iz * lit(nr as i64) + ir).otherwise(lit(-1i64)).fill_null(lit(-1i64)).alias("bin"),
+                col("v_r_m_s").alias("vr"),
+                col("vz_m_s").alias("vz"),
+                col("v_phi_m_s").alias("vphi"),
                 (col("vx_m_s") * col("vx_m_s") + col("vy_m_s") * col("vy_m_s") + col("vz_m_s") * col("vz_m_s")).alias("v2"),
             ])
-            .group_by([col("cell")])
-            .agg([
-                len().cast(DataType::Float64).alias("n"),
-                col("v_r_m_s").sum().alias("vr"),
-                col("vz_m_s").sum().alias("vz"),
-                col("v_phi_m_s").sum().alias("vphi"),
-                col("v2").sum().alias("v2"),
-            ])
-            .sort(["cell"], SortMultipleOptions::default())
             .collect()?;
-        let cells = out.column("cell")?.i64()?;
-        let get = |name: &str| -> Result<Vec<f64>, AnalysisError> { Ok(out.column(name)?.f64()?.into_no_null_iter().collect()) };
-        let (n, vr, vz, vphi, v2) = (get("n")?, get("vr")?, get("vz")?, get("vphi")?, get("v2")?);
-        for (k, cell) in cells.iter().enumerate() {
-            let Some(cell) = cell.filter(|&c| c >= 0) else { continue };
-            let cell = cell as usize;
-            self.count[cell] += n[k];
+        let (vr, vz, vphi, v2) = (values(&out, "vr")?, values(&out, "vz")?, values(&out, "vphi")?, values(&out, "v2")?);
+        fold_bins(&out, nr * nz, |cell, k| {
+            self.count[cell] += 1.0;
             self.sum_vr[cell] += vr[k];
             self.sum_vz[cell] += vz[k];
             self.sum_vphi[cell] += vphi[k];
             self.sum_v2[cell] += v2[k];
-        }
+        })?;
         self.frames += frames as f64;
         Ok(())
+    }
+
+    /// Adds every sphere's state at one instant: per cell, the count and the sums of v_r,
+    /// v_z, v_φ and |v|² = v_x² + v_y² + v_z² ([`tables::Cylindrical`]).
+    ///
+    /// This is the analysis' hot path — about 0.7 samples per recorded event at the
+    /// paper's 10 ms for N = 1000 — so it folds the states straight into the sums, where
+    /// a samples table would write eleven columns per state and Polars read them back
+    /// (several times slower); [`FieldGrid::add`] folds such a table into the same sums,
+    /// and a test checks that the two agree cell for cell.
+    pub fn add_states(&mut self, states: &[sonopeen_engine::State]) {
+        let cells = self.cells();
+        for s in states {
+            let c = tables::Cylindrical::of(s);
+            let Some(cell) = cells.of(c.r, s.r[2]) else { continue };
+            let v = s.v;
+            self.count[cell] += 1.0;
+            self.sum_vr[cell] += c.v_r;
+            self.sum_vz[cell] += v[2];
+            self.sum_vphi[cell] += c.v_phi;
+            self.sum_v2[cell] += v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        }
+        self.frames += 1.0;
     }
 
     /// Adds the sums of a grid with the same z bins, each z row summed over its r cells
@@ -537,7 +595,6 @@ struct Plan {
 impl Part {
     fn add_impacts(&mut self, df: &DataFrame, p: &Plan) -> Result<(), AnalysisError> {
         let w = p.window;
-        self.impacts += df.height() as u64;
         // Each wall's impacts in the window, filtered once; the cover's analyses then run
         // on its third of the rows.
         let on = |sel: &Selection| df.clone().lazy().filter(sel.expr(w)).collect();
@@ -549,10 +606,6 @@ impl Part {
         self.angle_2.add(&cover, p.region_2.origin_expr(), col("angle_deg"))?;
         self.vz.add(&cover, lit(true), col("v_z_m_s"))?;
         self.map.add(&cover, p.map_window)
-    }
-
-    fn add_samples(&mut self, df: &DataFrame, frames: usize) -> Result<(), AnalysisError> {
-        self.rz_field.add(df, frames)
     }
 
     fn merge(&mut self, o: &Part) {
@@ -581,51 +634,43 @@ fn analyse_part(
     reached: &std::sync::atomic::AtomicU64,
 ) -> Result<Part, AnalysisError> {
     use std::sync::atomic::Ordering;
-    let per_chunk = (tables::CHUNK_ROWS / n.max(1)).max(1);
-    let mut samples = tables::SampleRows::with_capacity((per_chunk * n).min(times.len() * n));
     let mut states = Vec::with_capacity(n);
     let (mut next, mut events) = (0usize, 0u64);
     // Past the window's end, if the replay went there; otherwise how far it reaches.
     let mut covered = None;
     loop {
         let t_sample = times.get(next).copied().unwrap_or(f64::INFINITY);
-        match replay.next_until(t_sample)? {
-            Some(e) => {
-                // Samples lie in the window: past its end, and past the last sample, stop.
-                if e.record.time_s >= plan.window.to && next == times.len() {
-                    covered = Some(e.record.time_s);
-                    break;
-                }
-                rows.event(&e, plan.window);
-                events += 1;
-                if events % 65536 == 0 {
-                    reached.store(e.record.time_s.to_bits(), Ordering::Relaxed);
-                }
-                if rows.len() >= tables::CHUNK_ROWS {
-                    part.add_impacts(&rows.take()?, plan)?;
-                }
+        if let Some(e) = replay.next_until(t_sample)? {
+            // Samples lie in the window: past its end, and past the last sample, stop.
+            if e.record.time_s >= plan.window.to && next == times.len() {
+                covered = Some(e.record.time_s);
+                break;
             }
-            None if next == times.len() => break,
-            // A recording that ends early (cut off, or stopped): no states after its end.
-            None if replay.is_exhausted()? && t_sample > replay.covered_until() => break,
-            None => {
-                replay.states_into(t_sample, &mut states);
-                samples.add(t_sample, &states);
-                next += 1;
-                if samples.frames() >= per_chunk {
-                    let (df, frames) = samples.take()?;
-                    part.add_samples(&df, frames)?;
-                }
+            rows.event(e, plan.window);
+            events += 1;
+            if events % 65536 == 0 {
+                reached.store(e.record.time_s.to_bits(), Ordering::Relaxed);
             }
+            if rows.len() >= tables::CHUNK_ROWS {
+                part.add_impacts(&rows.take()?, plan)?;
+            }
+            continue;
         }
+        if next == times.len() {
+            break;
+        }
+        // A recording that ends early (cut off, or stopped): no states after its end.
+        if replay.is_exhausted()? && t_sample > replay.covered_until() {
+            break;
+        }
+        replay.states_into(t_sample, &mut states);
+        part.rz_field.add_states(&states);
+        next += 1;
     }
     if !rows.is_empty() {
         part.add_impacts(&rows.take()?, plan)?;
     }
-    if samples.frames() > 0 {
-        let (df, frames) = samples.take()?;
-        part.add_samples(&df, frames)?;
-    }
+    part.impacts = rows.impacts();
     part.covered = covered.unwrap_or_else(|| replay.covered_until());
     Ok(part)
 }
@@ -692,7 +737,7 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
             let done = std::sync::atomic::AtomicBool::new(false);
             whole = std::thread::scope(|scope| {
                 let worker = scope.spawn(|| {
-                    let r = analyse_part(rec.replay(), tables::ImpactRows::new(rec), &times, n, &plan, empty.clone(), &seen);
+                    let r = analyse_part(rec.replay(), tables::ImpactRows::for_analysis(rec), &times, n, &plan, empty.clone(), &seen);
                     done.store(true, Ordering::Relaxed);
                     r
                 });
@@ -732,9 +777,9 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
                             let mut replay = rec.replay_segment(&segments[k])?;
                             replay.is_exhausted()?;
                             let rows = if k == 0 {
-                                tables::ImpactRows::new(rec)
+                                tables::ImpactRows::for_analysis(rec)
                             } else {
-                                tables::ImpactRows::resuming(rec, replay.lazy_states(), t_start)
+                                tables::ImpactRows::for_analysis(rec).resuming(replay.lazy_states(), t_start)
                             };
                             analyse_part(replay, rows, times_of(k), n, plan, empty.clone(), seen)
                         })();

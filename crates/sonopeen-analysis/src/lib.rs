@@ -16,7 +16,8 @@
 //! plus density, packing-fraction and granular-temperature profiles along z and maps in
 //! (r, z). [`tables`] builds the impacts, collisions and samples tables (exportable to
 //! Parquet and CSV) chunk by chunk, and every analysis folds chunks into mergeable counts and
-//! sums, so memory stays bounded however long the recording. [`figures`] draws PNG and SVG
+//! sums, so memory stays bounded however long the recording; [`analyses`] says which
+//! analysis takes which path, and why the sphere states skip the table. [`figures`] draws PNG and SVG
 //! with a bundled font; [`report`] writes tables, figures and a JSON summary for one or
 //! several recordings, overlaying those that differ in one parameter.
 

@@ -14,8 +14,9 @@ use sonopeen_engine::EventKind;
 use sonopeen_record::layout::FLAG_GRAZING;
 use sonopeen_record::{RecordError, Recording, ReplayEvent};
 
-/// Rows per chunk handed to a consumer.
-pub const CHUNK_ROWS: usize = 1 << 20;
+/// Rows per chunk handed to a consumer: 2^16, half a MiB per float column, so that a
+/// chunk's columns and the Polars columns computed from them stay in cache.
+pub const CHUNK_ROWS: usize = 1 << 16;
 
 /// A window of simulated time, [from, to).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -77,25 +78,55 @@ impl ImpactColumns {
         self.time_s.len()
     }
 
-    fn take(&mut self) -> PolarsResult<DataFrame> {
-        let c = std::mem::take(self);
-        DataFrame::new_infer_height(vec![
-            f64_column("time_s", c.time_s),
-            Column::new("wall".into(), c.wall),
-            UInt32Chunked::from_vec("sphere".into(), c.sphere).into_column(),
-            f64_column("x_m", c.x_m),
-            f64_column("y_m", c.y_m),
-            f64_column("z_m", c.z_m),
-            f64_column("r_m", c.r_m),
-            f64_column("azimuth_rad", c.azimuth_rad),
-            f64_column("v_normal_m_s", c.v_normal_m_s),
-            f64_column("v_tangential_m_s", c.v_tangential_m_s),
-            f64_column("angle_deg", c.angle_deg),
-            f64_column("v_z_m_s", c.v_z_m_s),
-            f64_column("kinetic_energy_j", c.kinetic_energy_j),
-            f64_column("from_r_m", c.from_r_m),
-            f64_column("from_z_m", c.from_z_m),
-        ])
+    /// Room for `rows` rows without growing: a chunk's columns are allocated once, not
+    /// regrown (and copied) a dozen times on the way to [`CHUNK_ROWS`].
+    fn with_capacity(rows: usize) -> ImpactColumns {
+        let f = || Vec::with_capacity(rows);
+        ImpactColumns {
+            time_s: f(),
+            wall: Vec::with_capacity(rows),
+            sphere: Vec::with_capacity(rows),
+            x_m: f(),
+            y_m: f(),
+            z_m: f(),
+            r_m: f(),
+            azimuth_rad: f(),
+            v_normal_m_s: f(),
+            v_tangential_m_s: f(),
+            angle_deg: f(),
+            v_z_m_s: f(),
+            kinetic_energy_j: f(),
+            from_r_m: f(),
+            from_z_m: f(),
+        }
+    }
+
+    /// The rows so far as a DataFrame, every column (`full`) or only those of
+    /// [`ImpactRows::for_analysis`]; the builder starts again empty.
+    fn take(&mut self, full: bool) -> PolarsResult<DataFrame> {
+        let c = std::mem::replace(self, ImpactColumns::with_capacity(self.len().max(1024)));
+        let mut columns = vec![f64_column("time_s", c.time_s), Column::new("wall".into(), c.wall)];
+        if full {
+            columns.push(UInt32Chunked::from_vec("sphere".into(), c.sphere).into_column());
+        }
+        columns.extend([f64_column("x_m", c.x_m), f64_column("y_m", c.y_m)]);
+        if full {
+            columns.push(f64_column("z_m", c.z_m));
+        }
+        columns.push(f64_column("r_m", c.r_m));
+        if full {
+            columns.extend([
+                f64_column("azimuth_rad", c.azimuth_rad),
+                f64_column("v_normal_m_s", c.v_normal_m_s),
+                f64_column("v_tangential_m_s", c.v_tangential_m_s),
+            ]);
+        }
+        columns.extend([f64_column("angle_deg", c.angle_deg), f64_column("v_z_m_s", c.v_z_m_s)]);
+        if full {
+            columns.push(f64_column("kinetic_energy_j", c.kinetic_energy_j));
+        }
+        columns.extend([f64_column("from_r_m", c.from_r_m), f64_column("from_z_m", c.from_z_m)]);
+        DataFrame::new_infer_height(columns)
     }
 }
 
@@ -122,24 +153,38 @@ pub enum AnalysisError {
 pub struct ImpactRows {
     mass: f64,
     previous: Vec<Option<[f64; 3]>>,
+    /// Every wall and column ([`ImpactRows::new`]), or only what the analyses read
+    /// ([`ImpactRows::for_analysis`]).
+    full: bool,
+    /// Wall impacts inside the window so far, on every wall, rows or not.
+    impacts: u64,
     cols: ImpactColumns,
 }
 
 impl ImpactRows {
-    /// For a replay from the recording's first keyframe: no sphere has a previous event.
+    /// The whole impacts table, for a replay from the recording's first keyframe: no
+    /// sphere has a previous event.
     pub fn new(rec: &Recording) -> ImpactRows {
-        ImpactRows { mass: rec.config().shot.mass_kg(), previous: vec![None; rec.config().shot.count as usize], cols: ImpactColumns::default() }
+        ImpactRows { mass: rec.config().shot.mass_kg(), previous: vec![None; rec.config().shot.count as usize], full: true, impacts: 0, cols: ImpactColumns::default() }
+    }
+
+    /// The rows the analyses read and no more: impacts on the cover and the sonotrode
+    /// (not the side wall), with the columns `time_s`, `wall`, `x_m`, `y_m`, `r_m`,
+    /// `angle_deg`, `v_z_m_s`, `from_r_m`, `from_z_m`. The side wall takes about half of
+    /// the impacts and the other columns a third of the work of a row (azimuth, speeds,
+    /// energy), none of which an analysis uses.
+    pub fn for_analysis(rec: &Recording) -> ImpactRows {
+        ImpactRows { full: false, ..ImpactRows::new(rec) }
     }
 
     /// For a replay from a later keyframe, whose lazy states hold each sphere's position
     /// at its last event: that is its previous event, unless its time stamp is still the
     /// recording's start (`t_start`), when it has had none.
-    pub fn resuming(rec: &Recording, keyframe: &[sonopeen_engine::LazyState], t_start: f64) -> ImpactRows {
-        let mut rows = ImpactRows::new(rec);
-        for (p, s) in rows.previous.iter_mut().zip(keyframe) {
+    pub fn resuming(mut self, keyframe: &[sonopeen_engine::LazyState], t_start: f64) -> ImpactRows {
+        for (p, s) in self.previous.iter_mut().zip(keyframe) {
             *p = (s.t > t_start).then_some(s.r);
         }
-        rows
+        self
     }
 
     /// Rows so far.
@@ -149,6 +194,12 @@ impl ImpactRows {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// Wall impacts inside the window so far, on every wall (with
+    /// [`ImpactRows::for_analysis`], also those on the side wall, which make no rows).
+    pub fn impacts(&self) -> u64 {
+        self.impacts
     }
 
     /// Takes one replayed event; a wall impact inside `window` becomes a row.
@@ -167,6 +218,10 @@ impl ImpactRows {
             return;
         }
         if e.record.flags & FLAG_GRAZING != 0 || !window.contains(t) {
+            return;
+        }
+        self.impacts += 1;
+        if kind == EventKind::SideWall && !self.full {
             return;
         }
         let [x, y, z] = e.r_i;
@@ -188,24 +243,26 @@ impl ImpactRows {
         let cols = &mut self.cols;
         cols.time_s.push(t);
         cols.wall.push(wall_name(kind));
-        cols.sphere.push(i as u32);
         cols.x_m.push(x);
         cols.y_m.push(y);
-        cols.z_m.push(z);
         cols.r_m.push(rho);
-        cols.azimuth_rad.push(y.atan2(x));
-        cols.v_normal_m_s.push(vn);
-        cols.v_tangential_m_s.push(vt);
         cols.angle_deg.push(vt.atan2(vn).to_degrees());
         cols.v_z_m_s.push(v[2]);
-        cols.kinetic_energy_j.push(0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
         cols.from_r_m.push((from[0] * from[0] + from[1] * from[1]).sqrt());
         cols.from_z_m.push(from[2]);
+        if self.full {
+            cols.sphere.push(i as u32);
+            cols.z_m.push(z);
+            cols.azimuth_rad.push(y.atan2(x));
+            cols.v_normal_m_s.push(vn);
+            cols.v_tangential_m_s.push(vt);
+            cols.kinetic_energy_j.push(0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+        }
     }
 
     /// The rows so far as a DataFrame; the builder starts again empty.
     pub fn take(&mut self) -> PolarsResult<DataFrame> {
-        self.cols.take()
+        self.cols.take(self.full)
     }
 }
 
@@ -260,7 +317,7 @@ pub fn impacts(rec: &Recording, window: Window) -> Result<DataFrame, AnalysisErr
 }
 
 fn empty_impacts() -> PolarsResult<DataFrame> {
-    ImpactColumns::default().take()
+    ImpactColumns::default().take(true)
 }
 
 fn concat_frames(frames: Vec<DataFrame>, empty: fn() -> PolarsResult<DataFrame>) -> Result<DataFrame, AnalysisError> {
@@ -315,6 +372,32 @@ pub fn sample_times(window: Window, dt: f64) -> Vec<f64> {
     (0..n).map(|k| window.from + (k as f64 + 0.5) * dt).collect()
 }
 
+/// A sphere's state in the chamber's cylindrical coordinates, as the samples table has
+/// it: r = √(x² + y²), v_r = v_x cos φ + v_y sin φ = (x v_x + y v_y) / r and
+/// v_φ = −v_x sin φ + v_y cos φ = (x v_y − y v_x) / r (φ = 0 on the axis, where the
+/// azimuth is undefined).
+#[derive(Clone, Copy, Debug)]
+pub struct Cylindrical {
+    pub r: f64,
+    pub v_r: f64,
+    pub v_phi: f64,
+}
+
+impl Cylindrical {
+    #[inline]
+    pub fn of(s: &sonopeen_engine::State) -> Cylindrical {
+        let ([x, y, _], [vx, vy, _]) = (s.r, s.v);
+        let r = (x * x + y * y).sqrt();
+        if r > 0.0 {
+            // One division per state: this runs for every sphere at every sample time.
+            let inv = 1.0 / r;
+            Cylindrical { r, v_r: (x * vx + y * vy) * inv, v_phi: (x * vy - y * vx) * inv }
+        } else {
+            Cylindrical { r, v_r: vx, v_phi: vy }
+        }
+    }
+}
+
 /// Builds samples-table rows: every sphere at one instant per [`SampleRows::add`].
 #[derive(Default)]
 pub struct SampleRows {
@@ -342,10 +425,8 @@ impl SampleRows {
     /// Adds every sphere's state at time `t`.
     pub fn add(&mut self, t: f64, states: &[sonopeen_engine::State]) {
         for (k, s) in states.iter().enumerate() {
-            let [x, y, z] = s.r;
-            let rho = (x * x + y * y).sqrt();
-            let (c, sn) = if rho > 0.0 { (x / rho, y / rho) } else { (1.0, 0.0) };
-            let vals = [t, x, y, z, rho, s.v[0], s.v[1], s.v[2], s.v[0] * c + s.v[1] * sn, -s.v[0] * sn + s.v[1] * c];
+            let c = Cylindrical::of(s);
+            let vals = [t, s.r[0], s.r[1], s.r[2], c.r, s.v[0], s.v[1], s.v[2], c.v_r, c.v_phi];
             for (col, v) in self.cols.iter_mut().zip(vals) {
                 col.push(v);
             }

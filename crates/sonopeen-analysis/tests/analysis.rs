@@ -385,3 +385,50 @@ fn a_recording_cut_off_inside_the_window_is_normalised_by_the_time_it_covers() {
     assert_eq!(a.rz_field.frames, b.rz_field.frames);
     assert_eq!(a.rz_field.count, b.rz_field.count);
 }
+
+#[test]
+fn the_analysis_folds_what_the_exported_tables_hold() {
+    // The analysis takes shortcuts for speed — impact rows for the cover and the sonotrode
+    // only, sphere states folded into the (r, z) grid without a samples table. Folding the
+    // full exported tables with the Polars paths must give the same numbers.
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n200"),
+        &["run.warmup_s=0.2".into(), "run.duration_s=0.6".into()],
+    )
+    .unwrap();
+    let path = temp("folds.mcap");
+    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let opts = Options { sample_dt_s: 2e-3, ..Options::paper(w) };
+    let a = analyse_with(&rec, &opts, Parallelism { jobs: 0, segment_events: 0 }, |_, _| {}).unwrap();
+
+    let times = tables::sample_times(w, opts.sample_dt_s);
+    let samples = tables::samples(&rec, &times).unwrap();
+    assert_eq!(samples.height(), 200 * times.len());
+    let f = &a.rz_field;
+    let (nr, nz) = (f.r_edges_m.len() - 1, f.z_edges_m.len() - 1);
+    let mut g = FieldGrid::new(f.r_edges_m[nr], nr, f.z_edges_m[0], f.z_edges_m[nz], nz);
+    assert_eq!(g.r_edges_m, f.r_edges_m);
+    g.add(&samples, times.len()).unwrap();
+    assert_eq!(g.frames, f.frames);
+    assert_eq!(g.count, f.count);
+    assert!(f.count.iter().sum::<f64>() > 0.95 * samples.height() as f64);
+    for (ours, table) in [(&f.sum_vr, &g.sum_vr), (&f.sum_vz, &g.sum_vz), (&f.sum_vphi, &g.sum_vphi), (&f.sum_v2, &g.sum_v2)] {
+        for (x, y) in ours.iter().zip(table) {
+            assert!((x - y).abs() <= 1e-12 * y.abs().max(1e-9), "{x} vs {y}");
+        }
+    }
+
+    let impacts = tables::impacts(&rec, w).unwrap();
+    assert_eq!(impacts.height() as u64, a.impacts);
+    for (wall, nr) in [("cover", &a.nr_cover), ("sonotrode", &a.nr_sonotrode)] {
+        let mut from_table = RadialFrequency::new(wall, 1e-3 * nr.edges_mm[nr.counts.len()], opts.dr_m, w.duration());
+        from_table.add(&impacts, &Selection::wall(wall), w).unwrap();
+        assert_eq!(from_table.counts, nr.counts, "{wall}");
+        assert!(nr.counts.iter().sum::<f64>() > 100.0, "{wall}");
+    }
+    let mut angles = Distribution::new("angle", 0.0, 90.0, opts.angle_bin_deg);
+    angles.add(&impacts, col("wall").eq(lit("cover")), col("angle_deg")).unwrap();
+    assert_eq!(angles.counts, a.angle_cover.counts);
+}

@@ -31,6 +31,9 @@ enum Command {
     Info(InfoArgs),
     /// Rewrite a recording cut off by a crash, with its summary section (like `mcap recover`).
     Repair(RepairArgs),
+    /// Rewrite a recording uncompressed (about three times as fast to replay and analyse,
+    /// a quarter larger) or zstd-compressed: the same messages, chunked alike.
+    Repack(RepackArgs),
     /// Measure the engine's speed on the reference workloads, and the recording's cost.
     Bench(bench::BenchArgs),
     /// Show a recording in the Rerun viewer, or convert it to an .rrd file (needs the
@@ -87,6 +90,22 @@ pub struct RepairArgs {
     /// Write the repaired recording here instead.
     #[arg(long)]
     out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct RepackArgs {
+    /// The recording to rewrite.
+    file: PathBuf,
+    /// Where to write the copy (it may be FILE itself: the copy is written beside it and
+    /// replaces it once finished).
+    #[arg(long)]
+    out: PathBuf,
+    /// Store the chunks uncompressed.
+    #[arg(long, conflicts_with = "zstd_level")]
+    uncompressed: bool,
+    /// Compress the chunks with zstd at this level, 1 to 22 (the default: zstd's own, 3).
+    #[arg(long, value_name = "LEVEL")]
+    zstd_level: Option<u32>,
 }
 
 /// Where the configuration comes from, and what to change in it.
@@ -174,6 +193,7 @@ fn main() -> ExitCode {
         Command::Run(args) => run::run(&args),
         Command::Info(args) => recording::info(&args),
         Command::Repair(args) => recording::repair(&args),
+        Command::Repack(args) => recording::repack(&args),
         Command::Bench(args) => bench::bench(&args),
         Command::View(args) => viz::view(&args),
     };

@@ -1,6 +1,6 @@
-//! `sonopeen info` and `sonopeen repair`.
+//! `sonopeen info`, `sonopeen repair` and `sonopeen repack`.
 
-use crate::{InfoArgs, RepairArgs};
+use crate::{InfoArgs, RepackArgs, RepairArgs};
 use anyhow::Context;
 use sonopeen_record::Recording;
 
@@ -33,6 +33,7 @@ pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
         say!("grazing         {} (no impulse)", info.grazing);
     }
     say!("bytes/collision {:.2}", info.bytes_per_collision);
+    say!("chunks          {}", info.compression);
     say!("events          {} to {}", fmt_t(info.first_event_s), fmt_t(info.last_event_s));
     say!(
         "simulated       to {} of {:.6} s planned (warm-up {} s); {} keyframes, {} statistics messages",
@@ -72,5 +73,36 @@ pub fn repair(args: &RepairArgs) -> anyhow::Result<()> {
         std::fs::rename(&out, &args.file).with_context(|| format!("cannot replace {}", args.file.display()))?;
     }
     println!("wrote {} messages to {}", n, args.out.as_ref().unwrap_or(&args.file).display());
+    Ok(())
+}
+
+pub fn repack(args: &RepackArgs) -> anyhow::Result<()> {
+    if let Some(level) = args.zstd_level {
+        if !(1..=22).contains(&level) {
+            anyhow::bail!("--zstd-level {level}: zstd's levels run from 1 (fastest) to 22 (smallest)");
+        }
+    }
+    let rec = Recording::open(&args.file)?;
+    if let Some(w) = rec.warning() {
+        eprintln!("warning: {w}; the copy holds what is readable, with a summary");
+    }
+    // Written beside the destination and renamed once finished: never a half-written
+    // file under the name asked for, and FILE itself may be the destination.
+    let mut partial = args.out.clone().into_os_string();
+    partial.push(".partial");
+    let partial = std::path::PathBuf::from(partial);
+    let written = rec.repack_to(&partial, !args.uncompressed, args.zstd_level.unwrap_or(0));
+    drop(rec);
+    let n = match written {
+        Ok(n) => n,
+        Err(e) => {
+            let _ = std::fs::remove_file(&partial);
+            return Err(e.into());
+        }
+    };
+    std::fs::rename(&partial, &args.out).with_context(|| format!("cannot move {} to {}", partial.display(), args.out.display()))?;
+    let bytes = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
+    let how = if args.uncompressed { "uncompressed".to_string() } else { format!("zstd level {}", args.zstd_level.map_or("3 (default)".into(), |l| l.to_string())) };
+    println!("wrote {n} messages to {} ({how}, {bytes} bytes)", args.out.display());
     Ok(())
 }

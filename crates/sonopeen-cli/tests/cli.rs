@@ -86,6 +86,22 @@ fn record_inspect_and_reject_bad_recordings() {
     }
     let (ok, out, _) = sonopeen(&["repair", file.to_str().unwrap()]);
     assert!(ok && out.contains("nothing to repair"), "{out}");
+    // Repacked uncompressed and back: the same file, and no partial file left.
+    let raw = dir.join("run-raw.mcap");
+    let (ok, out, err) = sonopeen(&["repack", file.to_str().unwrap(), "--uncompressed", "--out", raw.to_str().unwrap()]);
+    assert!(ok && out.contains("uncompressed"), "{out}{err}");
+    let back = dir.join("run-back.mcap");
+    let (ok, out, err) = sonopeen(&["repack", raw.to_str().unwrap(), "--out", back.to_str().unwrap()]);
+    assert!(ok && out.contains("zstd"), "{out}{err}");
+    assert!(std::fs::read(&back).unwrap() == std::fs::read(&file).unwrap());
+    assert!(std::fs::metadata(&raw).unwrap().len() > std::fs::metadata(&file).unwrap().len());
+    let (ok, out, _) = sonopeen(&["info", raw.to_str().unwrap()]);
+    assert!(ok && out.contains("chunks          uncompressed"), "{out}");
+    let (ok, _, err) = sonopeen(&["repack", file.to_str().unwrap(), "--zstd-level", "30", "--out", back.to_str().unwrap()]);
+    assert!(!ok && err.contains("--zstd-level 30") && err.contains("1 (fastest) to 22"), "{err}");
+    let (ok, _, err) = sonopeen(&["repack", "/nonexistent/run.mcap", "--out", back.to_str().unwrap()]);
+    assert!(!ok && err.contains("cannot open recording /nonexistent/run.mcap"), "{err}");
+    assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".partial")));
     let (ok, _, err) = sonopeen(&["run", "--resume", file.to_str().unwrap()]);
     assert!(!ok && err.contains("complete"), "{err}");
 
@@ -109,6 +125,8 @@ fn record_inspect_and_reject_bad_recordings() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `sonopeen` with extra environment (the Rerun tests' PATH without a viewer).
+#[cfg(feature = "rerun")]
 fn sonopeen_env(args: &[&str], env: &[(&str, &str)]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_sonopeen")).args(args).envs(env.iter().copied()).output().expect("runs");
     (out.status.success(), String::from_utf8_lossy(&out.stdout).into(), String::from_utf8_lossy(&out.stderr).into())

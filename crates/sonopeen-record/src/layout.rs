@@ -71,6 +71,21 @@ pub struct CollisionRecord {
 pub const COLLISION_RECORD_LEN: usize = std::mem::size_of::<CollisionRecord>();
 
 impl CollisionRecord {
+    /// Decodes the first [`COLLISION_RECORD_LEN`] bytes of `b`, field by field
+    /// (little-endian, offsets 0, 8, 12, 16, 17, 18, 26, 34: the layout above).
+    ///
+    /// The same as `bytemuck::pod_read_unaligned` on a little-endian machine, but the
+    /// replay's hot path reads each field straight into a register: a whole-record copy of
+    /// the packed struct, read back field by field at odd offsets, stalls on store
+    /// forwarding at every event.
+    #[inline(always)]
+    pub fn read(b: &[u8]) -> CollisionRecord {
+        let b: &[u8; COLLISION_RECORD_LEN] = b[..COLLISION_RECORD_LEN].try_into().expect("a whole record");
+        let f64_at = |o: usize| f64::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3], b[o + 4], b[o + 5], b[o + 6], b[o + 7]]);
+        let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+        CollisionRecord { time_s: f64_at(0), i: u32_at(8), j: u32_at(12), kind: b[16], flags: b[17], v: [f64_at(18), f64_at(26), f64_at(34)] }
+    }
+
     /// The record of an engine event.
     pub fn from_event(e: &Collision) -> CollisionRecord {
         CollisionRecord {
@@ -303,6 +318,19 @@ mod tests {
         let back: Vec<CollisionRecord> = bincode::deserialize(&ours).unwrap();
         assert_eq!(back, records);
         assert_eq!(decode_block(&theirs).unwrap().collect::<Vec<_>>(), records);
+    }
+
+    /// The replay's field-by-field decoder reads what bincode wrote.
+    #[test]
+    fn a_record_read_field_by_field_is_the_encoded_one() {
+        let records = vec![sample(), CollisionRecord { time_s: -0.0, i: u32::MAX - 1, j: u32::MAX, kind: 3, flags: 0xff, v: [f64::MIN_POSITIVE, -7.5e300, 1.0 / 3.0] }];
+        let bytes = bincode::serialize(&records).unwrap();
+        for (k, r) in records.iter().enumerate() {
+            let at = 8 + k * COLLISION_RECORD_LEN;
+            let read = CollisionRecord::read(&bytes[at..]);
+            assert_eq!(bytemuck::bytes_of(&read), bytemuck::bytes_of(r), "bit for bit");
+            assert_eq!(bytemuck::bytes_of(&read), &bytes[at..at + COLLISION_RECORD_LEN]);
+        }
     }
 
     #[test]

@@ -81,6 +81,8 @@ pub struct RecordingInfo {
     /// Simulated time the configuration asks for: warm-up plus duration.
     pub planned_end_s: f64,
     pub bytes_per_collision: f64,
+    /// How the chunks are stored: `zstd level L` or `uncompressed`.
+    pub compression: String,
     /// Set when the file is cut off or damaged: what was read and what to do.
     pub warning: Option<String>,
 }
@@ -508,6 +510,11 @@ impl Recording {
             last_keyframe_s: last_key,
             planned_end_s: self.config.run.warmup_s + self.config.run.duration_s,
             bytes_per_collision: if collisions > 0 { self.file_bytes() as f64 / collisions as f64 } else { f64::NAN },
+            compression: {
+                let o = self.recorder_options();
+                // Level 0 asks for zstd's default, 3.
+                if o.compress { format!("zstd level {}", if o.compression_level == 0 { 3 } else { o.compression_level }) } else { "uncompressed".into() }
+            },
             warning: self.warning(),
         })
     }
@@ -515,7 +522,20 @@ impl Recording {
     /// Rewrites the readable part of this recording to `out`, with a summary section (what
     /// `mcap recover` does). Returns the number of messages written.
     pub fn repair_to(&self, out: &Path) -> Result<u64, RecordError> {
-        let mut rec = Recorder::create(out, &self.config, &self.recorder_options())?;
+        let o = self.recorder_options();
+        self.repack_to(out, o.compress, o.compression_level)
+    }
+
+    /// Rewrites the recording at `out` with its chunks compressed by zstd at
+    /// `compression_level` (0: zstd's default), or stored uncompressed: message for
+    /// message, with the same chunking at the same keyframes, so every replay of the copy
+    /// is the replay of the original, and repacking it back gives the original byte for
+    /// byte. Returns the number of messages. An uncompressed copy replays about three
+    /// times as fast (zstd decompression is most of a replay's work), for a file about a
+    /// quarter larger: record compressed, repack for a campaign of analyses.
+    pub fn repack_to(&self, out: &Path, compress: bool, compression_level: u32) -> Result<u64, RecordError> {
+        let options = RecorderOptions { compress, compression_level, ..self.recorder_options() };
+        let mut rec = Recorder::create(out, &self.config, &options)?;
         let mut n = 0;
         for m in self.raw() {
             let (slot, log, publish, data) = m?;
@@ -621,6 +641,7 @@ impl Payload {
 
 impl std::ops::Deref for Payload {
     type Target = [u8];
+    #[inline]
     fn deref(&self) -> &[u8] {
         &self.chunk[self.start..self.end]
     }
@@ -811,6 +832,9 @@ pub struct Replayer<'a> {
     time: f64,
     /// Time of the latest keyframe read.
     last_keyframe: f64,
+    /// The event just replayed, built in place: [`Replayer::next_until`] lends it rather
+    /// than moving ~200 bytes through `Result<Option<…>>` at every event.
+    current: ReplayEvent,
 }
 
 impl<'a> Replayer<'a> {
@@ -828,6 +852,16 @@ impl<'a> Replayer<'a> {
             on_keyframe: None,
             time: f64::NEG_INFINITY,
             last_keyframe: f64::NEG_INFINITY,
+            current: ReplayEvent {
+                record: bytemuck::Zeroable::zeroed(),
+                r_i: [0.0; 3],
+                r_j: [0.0; 3],
+                v_i_before: [0.0; 3],
+                v_j_before: [0.0; 3],
+                v_i_after: [0.0; 3],
+                v_j_after: [0.0; 3],
+                wall_velocity: 0.0,
+            },
         }
     }
 
@@ -908,7 +942,7 @@ impl<'a> Replayer<'a> {
     /// unread, when it comes later or the recording ends. With [`Replayer::states_at`],
     /// this lets a consumer see both the events up to an instant and the states at it.
     #[inline]
-    pub fn next_until(&mut self, t: f64) -> Result<Option<ReplayEvent>, RecordError> {
+    pub fn next_until(&mut self, t: f64) -> Result<Option<&ReplayEvent>, RecordError> {
         if !self.refill()? {
             if !self.started {
                 return Err(self.rec.corrupt("no keyframe to replay from"));
@@ -919,7 +953,8 @@ impl<'a> Replayer<'a> {
         if time > t {
             return Ok(None);
         }
-        self.next_event()
+        self.step()?;
+        Ok(Some(&self.current))
     }
 
     /// Simulated time of the last event replayed (of the starting keyframe before any).
@@ -945,8 +980,9 @@ impl<'a> Replayer<'a> {
         Ok(())
     }
 
+    /// Replays record `r` into the states and into `self.current`.
     #[inline(always)]
-    fn apply(&mut self, r: CollisionRecord) -> Result<ReplayEvent, RecordError> {
+    fn apply(&mut self, r: CollisionRecord) -> Result<(), RecordError> {
         let n = self.states.len() as u32;
         let grazing = r.flags & FLAG_GRAZING != 0;
         let kind = r.event_kind().ok_or_else(|| self.rec.corrupt(format!("unknown event kind {}", r.kind)))?;
@@ -986,7 +1022,20 @@ impl<'a> Replayer<'a> {
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
         self.time = t;
-        Ok(ReplayEvent { record: r, r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity })
+        let c = &mut self.current;
+        c.record = r;
+        (c.r_i, c.r_j, c.v_i_before, c.v_j_before, c.v_i_after, c.v_j_after, c.wall_velocity) =
+            (r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity);
+        Ok(())
+    }
+
+    /// Replays the next record of the current block (which [`Replayer::refill`] made sure
+    /// has one).
+    #[inline(always)]
+    fn step(&mut self) -> Result<(), RecordError> {
+        let r = CollisionRecord::read(&self.block[self.next..]);
+        self.next += COLLISION_RECORD_LEN;
+        self.apply(r)
     }
 
     #[inline(always)]
@@ -994,9 +1043,8 @@ impl<'a> Replayer<'a> {
         if !self.refill()? {
             return Ok(None);
         }
-        let r: CollisionRecord = bytemuck::pod_read_unaligned(&self.block[self.next..self.next + COLLISION_RECORD_LEN]);
-        self.next += COLLISION_RECORD_LEN;
-        self.apply(r).map(Some)
+        self.step()?;
+        Ok(Some(self.current))
     }
 }
 

@@ -161,6 +161,35 @@ fn repair_rewrites_a_cut_off_file_with_its_summary() {
     assert!(n_cut > 0);
 }
 
+#[test]
+fn repacking_changes_the_compression_and_nothing_else() {
+    let cfg = config("table1-n200", 0.2);
+    let path = record(&cfg, "repack-zstd.mcap");
+    let original = std::fs::read(&path).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.recorder_options().compress);
+    let raw = temp("repack-raw.mcap");
+    rec.repack_to(&raw, false, 0).unwrap();
+    let copy = Recording::open(&raw).unwrap();
+    assert!(copy.is_complete());
+    assert!(!copy.recorder_options().compress);
+    let bytes = std::fs::metadata(&raw).unwrap().len() as f64;
+    assert!(bytes > 1.1 * original.len() as f64, "{bytes} bytes uncompressed against {} compressed", original.len());
+    // The same events, keyframes and segments.
+    let events = |r: &Recording| r.collisions().map(|e| e.unwrap()).collect::<Vec<_>>();
+    assert_eq!(events(&copy), events(&rec));
+    assert!(events(&rec).len() > 1000);
+    assert_eq!(copy.info().unwrap().keyframes, rec.info().unwrap().keyframes);
+    assert_eq!(copy.segments(1).unwrap().map(|s| s.len()), rec.segments(1).unwrap().map(|s| s.len()));
+    let t = [0.12, 0.2, 0.29];
+    let (a, b) = (copy.states_at(&t).unwrap(), rec.states_at(&t).unwrap());
+    assert!(a == b);
+    // And back: the original, byte for byte.
+    let back = temp("repack-back.mcap");
+    copy.repack_to(&back, true, rec.recorder_options().compression_level).unwrap();
+    assert!(std::fs::read(&back).unwrap() == original, "repacked back, the file differs");
+}
+
 fn open_err(bytes: &[u8], name: &str) -> RecordError {
     let path = temp(name);
     std::fs::write(&path, bytes).unwrap();

@@ -76,7 +76,7 @@ pub fn convert(
     let last = if end.is_finite() { ((end - t0) * opts.fps + 1e-6).floor() as u64 } else { u64::MAX };
     for k in 0..=last {
         let t = (t0 + k as f64 * dt).min(end);
-        while let Some(e) = replay.next_until(t)? {
+        while let Some(&e) = replay.next_until(t)? {
             take(&mut stream, e);
         }
         // A file cut off by a crash has no end time: stop after its last event.
