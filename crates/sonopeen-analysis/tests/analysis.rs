@@ -14,6 +14,18 @@ fn temp(name: &str) -> PathBuf {
     dir.join(name)
 }
 
+/// Records `duration_s` of a preset after a warm-up of `warmup_s`, to a temporary file.
+fn record_preset(preset: &str, warmup_s: f64, duration_s: f64, name: &str, options: &RecorderOptions) -> PathBuf {
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset(preset),
+        &[format!("run.warmup_s={warmup_s}"), format!("run.duration_s={duration_s}")],
+    )
+    .unwrap();
+    let path = temp(name);
+    session::record(&cfg, &path, options, 1.0, &mut ()).unwrap();
+    path
+}
+
 fn impacts_frame(r: &[f64], angle: &[f64], time: &[f64]) -> DataFrame {
     let n = r.len();
     DataFrame::new_infer_height(vec![
@@ -269,13 +281,7 @@ warmup_s = 20.0
 
 #[test]
 fn every_figure_and_table_is_written_from_a_real_recording() {
-    let cfg = sonopeen_config::load(
-        sonopeen_config::Source::Preset("table1-n200"),
-        &["run.warmup_s=0.2".into(), "run.duration_s=0.5".into()],
-    )
-    .unwrap();
-    let path = temp("figures.mcap");
-    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let path = record_preset("table1-n200", 0.2, 0.5, "figures.mcap", &RecorderOptions::default());
     let rec = Recording::open(&path).unwrap();
     let w = Window::after_warmup(&rec);
     let a = analyse(&rec, &Options::paper(w), |_, _| {}).unwrap();
@@ -315,14 +321,8 @@ fn every_figure_and_table_is_written_from_a_real_recording() {
 
 #[test]
 fn the_parallel_analysis_is_the_sequential_one_for_any_thread_count() {
-    let cfg = sonopeen_config::load(
-        sonopeen_config::Source::Preset("table1-n400"),
-        &["run.warmup_s=0.2".into(), "run.duration_s=1.0".into()],
-    )
-    .unwrap();
-    let path = temp("parallel.mcap");
     let options = RecorderOptions { keyframe_interval_s: 0.05, ..RecorderOptions::default() };
-    session::record(&cfg, &path, &options, 1.0, &mut ()).unwrap();
+    let path = record_preset("table1-n400", 0.2, 1.0, "parallel.mcap", &options);
     let rec = Recording::open(&path).unwrap();
     let w = Window::after_warmup(&rec);
     let opts = Options { sample_dt_s: 2e-3, ..Options::paper(w) };
@@ -358,14 +358,8 @@ fn the_parallel_analysis_is_the_sequential_one_for_any_thread_count() {
 
 #[test]
 fn a_recording_cut_off_inside_the_window_is_normalised_by_the_time_it_covers() {
-    let cfg = sonopeen_config::load(
-        sonopeen_config::Source::Preset("table1-n200"),
-        &["run.warmup_s=0.1".into(), "run.duration_s=1.0".into()],
-    )
-    .unwrap();
-    let path = temp("cut-whole.mcap");
     let options = RecorderOptions { keyframe_interval_s: 0.1, chunk_size_bytes: 64 << 10, ..RecorderOptions::default() };
-    session::record(&cfg, &path, &options, 1.0, &mut ()).unwrap();
+    let path = record_preset("table1-n200", 0.1, 1.0, "cut-whole.mcap", &options);
     let bytes = std::fs::read(&path).unwrap();
     let cut = temp("cut-half.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
@@ -391,13 +385,7 @@ fn the_analysis_folds_what_the_exported_tables_hold() {
     // The analysis takes shortcuts for speed — impact rows for the cover and the sonotrode
     // only, sphere states folded into the (r, z) grid without a samples table. Folding the
     // full exported tables with the Polars paths must give the same numbers.
-    let cfg = sonopeen_config::load(
-        sonopeen_config::Source::Preset("table1-n200"),
-        &["run.warmup_s=0.2".into(), "run.duration_s=0.6".into()],
-    )
-    .unwrap();
-    let path = temp("folds.mcap");
-    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let path = record_preset("table1-n200", 0.2, 0.6, "folds.mcap", &RecorderOptions::default());
     let rec = Recording::open(&path).unwrap();
     let w = Window::after_warmup(&rec);
     let opts = Options { sample_dt_s: 2e-3, ..Options::paper(w) };
