@@ -316,6 +316,10 @@ impl FieldGrid {
         self.r_edges_m.len() - 1
     }
 
+    fn nz(&self) -> usize {
+        self.z_edges_m.len() - 1
+    }
+
     fn cells(&self) -> Cells {
         Cells {
             nr: self.nr(),
@@ -324,10 +328,6 @@ impl FieldGrid {
             z0: self.z_edges_m[0],
             inv_dz: 1.0 / (self.z_edges_m[1] - self.z_edges_m[0]),
         }
-    }
-
-    fn nz(&self) -> usize {
-        self.z_edges_m.len() - 1
     }
 
     /// Adds one chunk of the samples table (see [`tables::samples`]): the same sums as

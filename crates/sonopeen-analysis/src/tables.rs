@@ -14,8 +14,9 @@ use sonopeen_engine::EventKind;
 use sonopeen_record::layout::FLAG_GRAZING;
 use sonopeen_record::{RecordError, Recording, ReplayEvent};
 
-/// Rows per chunk handed to a consumer: 2^16, half a MiB per float column, so that a
-/// chunk's columns and the Polars columns computed from them stay in cache.
+/// Rows per chunk handed to a consumer: 2^16, half a MiB per float column — small enough
+/// that a chunk stays near the cores while Polars works on it (2^20 was slower), large
+/// enough that a query's fixed cost is nothing per row.
 pub const CHUNK_ROWS: usize = 1 << 16;
 
 /// A window of simulated time, [from, to).
@@ -81,23 +82,22 @@ impl ImpactColumns {
     /// Room for `rows` rows without growing: a chunk's columns are allocated once, not
     /// regrown (and copied) a dozen times on the way to [`CHUNK_ROWS`].
     fn with_capacity(rows: usize) -> ImpactColumns {
-        let f = || Vec::with_capacity(rows);
         ImpactColumns {
-            time_s: f(),
+            time_s: Vec::with_capacity(rows),
             wall: Vec::with_capacity(rows),
             sphere: Vec::with_capacity(rows),
-            x_m: f(),
-            y_m: f(),
-            z_m: f(),
-            r_m: f(),
-            azimuth_rad: f(),
-            v_normal_m_s: f(),
-            v_tangential_m_s: f(),
-            angle_deg: f(),
-            v_z_m_s: f(),
-            kinetic_energy_j: f(),
-            from_r_m: f(),
-            from_z_m: f(),
+            x_m: Vec::with_capacity(rows),
+            y_m: Vec::with_capacity(rows),
+            z_m: Vec::with_capacity(rows),
+            r_m: Vec::with_capacity(rows),
+            azimuth_rad: Vec::with_capacity(rows),
+            v_normal_m_s: Vec::with_capacity(rows),
+            v_tangential_m_s: Vec::with_capacity(rows),
+            angle_deg: Vec::with_capacity(rows),
+            v_z_m_s: Vec::with_capacity(rows),
+            kinetic_energy_j: Vec::with_capacity(rows),
+            from_r_m: Vec::with_capacity(rows),
+            from_z_m: Vec::with_capacity(rows),
         }
     }
 

@@ -3,6 +3,7 @@
 use crate::{InfoArgs, RepackArgs, RepairArgs};
 use anyhow::Context;
 use sonopeen_record::Recording;
+use std::path::{Path, PathBuf};
 
 pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
     let rec = Recording::open(&args.file)?;
@@ -60,19 +61,34 @@ pub(crate) fn emit(text: &str) -> anyhow::Result<()> {
     }
 }
 
+/// Writes `out` whole or not at all: `write` gets a path beside it (`<out>.partial`), which
+/// becomes `out` once `write` has succeeded and is removed if it failed. So no half-written
+/// file ever stands under the name asked for, and `out` may be the very file being read.
+pub(crate) fn write_whole<T>(out: &Path, write: impl FnOnce(&Path) -> anyhow::Result<T>) -> anyhow::Result<T> {
+    let mut partial = out.as_os_str().to_owned();
+    partial.push(".partial");
+    let partial = PathBuf::from(partial);
+    match write(&partial) {
+        Ok(t) => {
+            std::fs::rename(&partial, out).with_context(|| format!("cannot move {} to {}", partial.display(), out.display()))?;
+            Ok(t)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&partial);
+            Err(e)
+        }
+    }
+}
+
 pub fn repair(args: &RepairArgs) -> anyhow::Result<()> {
     let rec = Recording::open(&args.file)?;
     if rec.is_complete() && args.out.is_none() {
         println!("{} is complete; nothing to repair", args.file.display());
         return Ok(());
     }
-    let out = args.out.clone().unwrap_or_else(|| args.file.with_extension("mcap.repair-partial"));
-    let n = rec.repair_to(&out)?;
-    drop(rec);
-    if args.out.is_none() {
-        std::fs::rename(&out, &args.file).with_context(|| format!("cannot replace {}", args.file.display()))?;
-    }
-    println!("wrote {} messages to {}", n, args.out.as_ref().unwrap_or(&args.file).display());
+    let out = args.out.as_ref().unwrap_or(&args.file);
+    let n = write_whole(out, |partial| Ok(rec.repair_to(partial)?))?;
+    println!("wrote {} messages to {}", n, out.display());
     Ok(())
 }
 
@@ -86,21 +102,7 @@ pub fn repack(args: &RepackArgs) -> anyhow::Result<()> {
     if let Some(w) = rec.warning() {
         eprintln!("warning: {w}; the copy holds what is readable, with a summary");
     }
-    // Written beside the destination and renamed once finished: never a half-written
-    // file under the name asked for, and FILE itself may be the destination.
-    let mut partial = args.out.clone().into_os_string();
-    partial.push(".partial");
-    let partial = std::path::PathBuf::from(partial);
-    let written = rec.repack_to(&partial, !args.uncompressed, args.zstd_level.unwrap_or(0));
-    drop(rec);
-    let n = match written {
-        Ok(n) => n,
-        Err(e) => {
-            let _ = std::fs::remove_file(&partial);
-            return Err(e.into());
-        }
-    };
-    std::fs::rename(&partial, &args.out).with_context(|| format!("cannot move {} to {}", partial.display(), args.out.display()))?;
+    let n = write_whole(&args.out, |partial| Ok(rec.repack_to(partial, !args.uncompressed, args.zstd_level.unwrap_or(0))?))?;
     let bytes = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
     let how = if args.uncompressed { "uncompressed".to_string() } else { format!("zstd level {}", args.zstd_level.map_or("3 (default)".into(), |l| l.to_string())) };
     println!("wrote {n} messages to {} ({how}, {bytes} bytes)", args.out.display());

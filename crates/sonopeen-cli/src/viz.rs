@@ -167,40 +167,28 @@ mod with_rerun {
         }
         let name = args.file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into());
         let wall = Instant::now();
-        // Write to a partial file and rename at the end: never a half-written .rrd.
-        let (stream_target, partial) = match &target {
-            Target::Save(out) => {
-                let partial = out.with_extension("rrd.partial");
-                (Target::Save(partial.clone()), Some((partial, out.clone())))
-            }
-            t => (t.clone(), None),
-        };
-        let stream = Stream::open(&stream_target, recording.config(), &name, options).map_err(flag_error(&[
-            ("fps", "--fps", 1.0),
-            ("mark_lifetime_s", "--mark-lifetime-ms", 1e3),
-            ("speed_max_m_s", "--speed-max", 1.0),
-        ]))?;
-        let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
-        bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}").expect("static template"));
-        let result = sonopeen_viz::convert(&recording, stream, Window { from_s: args.from, to_s: args.to }, &mut |t, end| {
-            if end.is_finite() && end > 0.0 {
-                bar.set_position((t / end * 1e6) as u64);
-            }
-            bar.set_message(format!("t = {t:.4} s"));
-        });
-        bar.finish_and_clear();
-        let stats = match result {
-            Ok(s) => s,
-            Err(e) => {
-                if let Some((partial, _)) = &partial {
-                    let _ = std::fs::remove_file(partial);
+        let convert = |target: &Target| -> anyhow::Result<sonopeen_viz::ConvertStats> {
+            let stream = Stream::open(target, recording.config(), &name, options.clone()).map_err(flag_error(&[
+                ("fps", "--fps", 1.0),
+                ("mark_lifetime_s", "--mark-lifetime-ms", 1e3),
+                ("speed_max_m_s", "--speed-max", 1.0),
+            ]))?;
+            let bar = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(1_000_000) };
+            bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}").expect("static template"));
+            let result = sonopeen_viz::convert(&recording, stream, Window { from_s: args.from, to_s: args.to }, &mut |t, end| {
+                if end.is_finite() && end > 0.0 {
+                    bar.set_position((t / end * 1e6) as u64);
                 }
-                return Err(e.into());
-            }
+                bar.set_message(format!("t = {t:.4} s"));
+            });
+            bar.finish_and_clear();
+            Ok(result?)
         };
-        if let Some((partial, out)) = &partial {
-            std::fs::rename(partial, out).with_context(|| format!("cannot move {} to {}", partial.display(), out.display()))?;
-        }
+        // An .rrd is written whole or not at all.
+        let stats = match &target {
+            Target::Save(out) => crate::recording::write_whole(out, |partial| convert(&Target::Save(partial.to_path_buf())))?,
+            t => convert(t)?,
+        };
         let wall = wall.elapsed().as_secs_f64();
         let s = stats.stream;
         eprintln!(
