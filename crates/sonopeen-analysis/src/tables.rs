@@ -140,12 +140,20 @@ fn f64_column(name: &str, values: Vec<f64>) -> Column {
 pub enum AnalysisError {
     #[error(transparent)]
     Record(#[from] RecordError),
+    /// The Polars error is in the message, not chained as a source as well, so that a
+    /// report of the whole chain (`{:#}`) says it once.
     #[error("dataframe: {0}")]
-    Polars(#[from] PolarsError),
+    Polars(PolarsError),
     #[error("cannot write {path}: {why}")]
     Write { path: std::path::PathBuf, why: String },
     #[error("{0}")]
     Invalid(String),
+}
+
+impl From<PolarsError> for AnalysisError {
+    fn from(e: PolarsError) -> Self {
+        AnalysisError::Polars(e)
+    }
 }
 
 /// Builds impacts-table rows from replayed events. It remembers where each sphere's

@@ -75,6 +75,10 @@ impl Monitor for Cli {
         ));
     }
 
+    fn busy(&mut self, sim: &Simulation) {
+        self.progress(sim);
+    }
+
     fn warmup_done(&mut self, sim: &Simulation) {
         self.window = Some((sim.counters().clone(), sim.kinetic_energy(), sim.potential_energy(), Instant::now()));
     }
@@ -101,6 +105,9 @@ impl Monitor for Watch<'_> {
         if let Some(live) = self.live.as_deref_mut() {
             live.step(sim);
         }
+    }
+    fn busy(&mut self, sim: &Simulation) {
+        self.cli.busy(sim);
     }
     fn warmup_done(&mut self, sim: &Simulation) {
         self.cli.warmup_done(sim);
@@ -144,6 +151,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
         let end = rec.config().run.warmup_s + rec.config().run.duration_s;
+        warn_if_long(rec.config());
         let mut live = LiveViz::open(args, rec.config(), &name)?;
         drop(rec);
         let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
@@ -166,6 +174,7 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         }
         options.compress = !args.uncompressed;
         let end = config.run.warmup_s + config.run.duration_s;
+        warn_if_long(&config);
         let mut live = LiveViz::open(args, &config, &name)?;
         let step = slice(end, live.as_ref());
         let mut cli = Cli { bar, start: 0.0, end, wall: Instant::now(), stop, window: None };
@@ -192,6 +201,13 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
         live.finish()?;
     }
     reported
+}
+
+/// Says, before it starts and even under `--quiet`, that a run will take hours or more.
+fn warn_if_long(config: &sonopeen_engine::Config) {
+    if let Some(w) = sonopeen_engine::Estimate::of(config).long_run_warning() {
+        eprintln!("warning: {w}. The progress bar follows the real rate; Ctrl-C stops the run with a finished recording, which `sonopeen run --resume FILE` continues");
+    }
 }
 
 /// Progress slices: a thousandth of the run, or a frame interval of the live stream.

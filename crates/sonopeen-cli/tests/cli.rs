@@ -69,6 +69,38 @@ fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
     }
 }
 
+/// Each error says its text once, on one `error:` line (a cause chained as a source as well
+/// as quoted in the message printed everything twice), and absurd values of the sonotrode
+/// and of the speeds are refused before anything runs, naming the key and what is allowed.
+#[test]
+fn each_error_is_said_once() {
+    let t = "table1-n200";
+    let cases: &[(&[&str], &str)] = &[
+        (&["run", "--preset", t, "--set", "gravity.g_m_s2=-9.81"], "invalid `gravity.g_m_s2` = -9.81: a finite number ≥ 0 is required"),
+        (&["run", "--preset", "sec3.1-cw0.60", "--set", "sonotrode.frequency_hz=1e12", "--duration", "0.01", "--no-record"], "invalid `sonotrode.frequency_hz` = 1000000000000: the plate's half period"),
+        (&["run", "--preset", "sec3.1-cw0.60", "--set", "sonotrode.frequency_hz=1e9", "--no-record"], "invalid `sonotrode.frequency_hz` = 1000000000"),
+        (&["run", "--preset", "sec3.1-cw0.60", "--set", "sonotrode.phase_rad=1e300", "--no-record"], "invalid `sonotrode.phase_rad` = 1e300: the run would pass"),
+        (&["run", "--preset", t, "--set", "initial.rms_speed_m_s=1e9", "--no-record", "--quiet"], "invalid `initial.rms_speed_m_s` = 1000000000: by kinetic theory"),
+        (&["run", "--preset", t, "--set", "domain.radius_m=1e300", "--no-record"], "invalid `domain.radius_m` = 1e300"),
+        (&["run", "--preset", t, "--set", "shot.diameter_m=1e-9", "--no-record"], "invalid `domain.radius_m` = 0.035: the domain spans"),
+        (&["run", "--preset", t, "--keyframe-interval", "1e-300", "--duration", "0.01", "--out", "/tmp/sonopeen-never-written.mcap"], "invalid recorder option `keyframe_interval_s` = 1e-300: at least"),
+        (&["run", "--preset", "nope"], "unknown preset `nope`"),
+        (&["run", "--config", "/nonexistent/x.toml"], "cannot read configuration file /nonexistent/x.toml"),
+        (&["info", "/nonexistent/run.mcap"], "cannot open recording /nonexistent/run.mcap"),
+    ];
+    for (args, message) in cases {
+        let (ok, _, err) = sonopeen(args);
+        assert!(!ok, "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        let error_lines: Vec<&str> = err.lines().filter(|l| l.starts_with("error")).collect();
+        assert_eq!(error_lines.len(), 1, "{args:?}: {err}");
+        assert!(error_lines[0].starts_with(&format!("error: {message}")), "{args:?}: `{message}` does not open: {err}");
+        // The key (or the path) once, not twice.
+        let head = message.split(':').next().unwrap();
+        assert_eq!(err.matches(head).count(), 1, "{args:?} says `{head}` more than once: {err}");
+    }
+}
+
 #[test]
 fn record_inspect_and_reject_bad_recordings() {
     let dir = std::env::temp_dir().join(format!("sonopeen-cli-rec-{}", std::process::id()));

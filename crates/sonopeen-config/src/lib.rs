@@ -72,7 +72,7 @@ pub enum Error {
     Parse { origin: String, message: String },
     #[error("bad override `{arg}`: {why}")]
     Override { arg: String, why: String },
-    #[error("{0}")]
+    #[error(transparent)]
     Invalid(#[from] ConfigError),
 }
 
@@ -100,9 +100,16 @@ pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
         apply_override(&mut table, arg)?;
     }
     let what = if overrides.is_empty() { origin } else { format!("{origin} with overrides") };
-    let config: Config = table
-        .try_into()
-        .map_err(|e: toml::de::Error| Error::Parse { origin: what, message: e.to_string().trim_end().to_string() })?;
+    // Through serde_path_to_error, so that a value of the wrong type names its key
+    // (`shot.diameter_m: invalid type: string "x", expected f64`), not only the document.
+    let config: Config = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner().to_string();
+        // toml adds the key on a line of its own for some errors; it is said once, first.
+        let message = inner.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with("in `")).collect::<Vec<_>>().join(" ");
+        let message = if path.is_empty() || path == "." { message } else { format!("`{path}`: {message}") };
+        Error::Parse { origin: what, message }
+    })?;
     config.validate()?;
     Ok(config)
 }

@@ -288,8 +288,33 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
-fn err(field: &str, value: impl fmt::Display, allowed: impl Into<String>) -> ConfigError {
-    ConfigError { field: field.to_string(), value: value.to_string(), allowed: allowed.into() }
+fn err(field: &str, value: impl Shown, allowed: impl Into<String>) -> ConfigError {
+    ConfigError { field: field.to_string(), value: value.shown(), allowed: allowed.into() }
+}
+
+/// A value as a message shows it: numbers of ordinary size in full, others in exponent
+/// form (`1e300`, not the 301 digits that `Display` writes).
+trait Shown {
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        let x = self.abs();
+        if *self == 0.0 || (1e-4..1e16).contains(&x) { self.to_string() } else { format!("{self:e}") }
+    }
+}
+
+impl Shown for u32 {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for i32 {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
 }
 
 /// Checks `x` is finite and strictly positive.
@@ -359,6 +384,7 @@ impl Config {
         non_negative("initial.rms_speed_m_s", self.initial.rms_speed_m_s)?;
         non_negative("run.duration_s", self.run.duration_s)?;
         non_negative("run.warmup_s", self.run.warmup_s)?;
+        self.validate_scales()?;
         match self.domain {
             Domain::Chamber { radius_m, height_m } => {
                 positive("domain.radius_m", radius_m)?;
@@ -381,6 +407,7 @@ impl Config {
                         ),
                     ));
                 }
+                self.validate_grid()?;
                 let capacity = crate::init::chamber_capacity(radius_m, height_m, sigma, s.amplitude_m);
                 if self.shot.count as usize > capacity {
                     return Err(err(
@@ -410,6 +437,7 @@ impl Config {
                         "gravity must be 0 in a periodic box",
                     ));
                 }
+                self.validate_grid()?;
                 let side = crate::init::box_side(self.shot.count, sigma, packing_fraction);
                 if side < 4.0 * sigma {
                     return Err(err(
@@ -424,6 +452,180 @@ impl Config {
                 }
             }
         }
+        self.validate_sonotrode()?;
+        self.validate_rates()
+    }
+
+    /// Scales the arithmetic can carry. Lengths enter squared, and times speeds squared
+    /// (the pair gap b² − ac, eq. of [`crate::sim`]), so each must stay within 10^±100 for
+    /// every product to remain a normal f64 (10^±308). The run's span is a sum and must
+    /// stay finite. The density is bounded by matter: no element is denser than osmium,
+    /// 22 590 kg/m³, and 10⁵ leaves room for any alloy or test material.
+    fn validate_scales(&self) -> Result<(), ConfigError> {
+        let scale = |field: &str, x: f64| {
+            if (MIN_LENGTH_M..=MAX_LENGTH_M).contains(&x) {
+                Ok(())
+            } else {
+                Err(err(field, x, format!("a length between {MIN_LENGTH_M:e} m and {MAX_LENGTH_M:e} m is required (lengths enter squared, twice, into the collision arithmetic)")))
+            }
+        };
+        scale("shot.diameter_m", self.shot.diameter_m)?;
+        if let Domain::Chamber { radius_m, height_m } = self.domain {
+            scale("domain.radius_m", radius_m)?;
+            scale("domain.height_m", height_m)?;
+        }
+        if self.sonotrode.amplitude_m > MAX_LENGTH_M {
+            return Err(err("sonotrode.amplitude_m", self.sonotrode.amplitude_m, format!("at most {MAX_LENGTH_M:e} m")));
+        }
+        if self.shot.density_kg_m3 > MAX_DENSITY_KG_M3 {
+            return Err(err(
+                "shot.density_kg_m3",
+                self.shot.density_kg_m3,
+                format!("at most {MAX_DENSITY_KG_M3:e} kg/m³ (osmium, the densest element, is 22 590 kg/m³)"),
+            ));
+        }
+        if self.shot.count > MAX_SPHERES {
+            return Err(err(
+                "shot.count",
+                self.shot.count,
+                format!("at most 2^26 = {MAX_SPHERES} spheres: the engine keeps about 160 bytes per sphere, so 2^26 of them already take 10 GiB"),
+            ));
+        }
+        let span = self.run.warmup_s + self.run.duration_s;
+        if !span.is_finite() {
+            return Err(err("run.duration_s", self.run.duration_s, "run.warmup_s + run.duration_s must be a finite time"));
+        }
         Ok(())
     }
+
+    /// The neighbour grid has cells at least σ wide over the domain; their count is a
+    /// product of three `i32` and each cell costs at least 20 bytes, so it is bounded by
+    /// [`MAX_CELLS`] (2^26, over a gigabyte of grid) before anything is allocated.
+    fn validate_grid(&self) -> Result<(), ConfigError> {
+        let sigma = self.shot.diameter_m;
+        let (field, value, axes) = match self.domain {
+            Domain::Chamber { radius_m, height_m } => {
+                let across = (2.0 * radius_m - sigma) / sigma;
+                let up = (height_m - sigma + self.sonotrode.amplitude_m) / sigma;
+                let field = if across >= up { ("domain.radius_m", radius_m) } else { ("domain.height_m", height_m) };
+                (field.0, field.1, [across, across, up])
+            }
+            Domain::PeriodicBox { packing_fraction } => {
+                let side = crate::init::box_side(self.shot.count, sigma, packing_fraction) / sigma;
+                ("domain.packing_fraction", packing_fraction, [side; 3])
+            }
+        };
+        let cells: f64 = axes.iter().map(|a| a.floor().max(1.0)).product();
+        if cells > MAX_CELLS as f64 {
+            return Err(err(
+                field,
+                value,
+                format!(
+                    "the domain spans {:.3e} × {:.3e} × {:.3e} sphere diameters ({sigma} m), {cells:.3e} cells of the neighbour grid; \
+                     at most 2^26 = {MAX_CELLS} are allowed (each costs at least 20 bytes): use a smaller domain or larger shot",
+                    axes[0], axes[1], axes[2]
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The sonotrode's ramps (half periods, see [`crate::sonotrode`]) are numbered in `i64`
+    /// and their start times computed in f64 as t_k = (k/2 − φ/2π)/f. For those to be exact
+    /// to 1/4096 of a ramp up to the end of the run, k must stay below 2^40: 2 f T + |φ|/π ≤
+    /// 2^40. And a collision with the plate is instantaneous only if it lasts less than a
+    /// ramp: the contact time t_c (`collapse.tc_s`) must be shorter than 1/(2f).
+    fn validate_sonotrode(&self) -> Result<(), ConfigError> {
+        let s = &self.sonotrode;
+        if !matches!(self.domain, Domain::Chamber { .. }) || s.amplitude_m == 0.0 {
+            return Ok(());
+        }
+        let tc = self.collapse.tc_s;
+        if tc > 0.0 && 0.5 / s.frequency_hz <= tc {
+            return Err(err(
+                "sonotrode.frequency_hz",
+                s.frequency_hz,
+                format!(
+                    "the plate's half period 1/(2f) must be longer than the contact time collapse.tc_s = {tc} s, so that a \
+                     collision with it is instantaneous: a frequency below {} Hz",
+                    (0.5 / tc).shown()
+                ),
+            ));
+        }
+        let span = self.run.warmup_s + self.run.duration_s;
+        let from_time = 2.0 * s.frequency_hz * span;
+        let from_phase = s.phase_rad.abs() / std::f64::consts::PI;
+        if from_time + from_phase > MAX_RAMPS {
+            let (field, value) =
+                if from_phase > from_time { ("sonotrode.phase_rad", s.phase_rad) } else { ("sonotrode.frequency_hz", s.frequency_hz) };
+            return Err(err(
+                field,
+                value,
+                format!(
+                    "the run would pass {:.3e} half periods of the plate (2 f (run.warmup_s + run.duration_s) + |phase|/π), \
+                     more than the 2^40 whose start times f64 can place exactly; lower the frequency, the duration or the phase",
+                    from_time + from_phase
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Refuses runs whose collisions could not be resolved, by the kinetic-theory
+    /// [`Estimate`](crate::estimate::Estimate) of how often each sphere collides, ν₁:
+    ///
+    /// - With a contact time t_c > 0, collisions are binary and instantaneous only while a
+    ///   sphere collides less than once per contact: ν₁ t_c < 1. Beyond it the TC model
+    ///   would make nearly every collision elastic, and the gas would never cool.
+    /// - Whatever t_c, consecutive collisions of one sphere must be told apart in f64 time:
+    ///   1/ν₁ must span at least 2^12 units in the last place of the run's end time T, i.e.
+    ///   ν₁ ≤ 2^40 / T.
+    fn validate_rates(&self) -> Result<(), ConfigError> {
+        let e = crate::estimate::Estimate::of(self);
+        let nu = e.per_sphere_per_s;
+        let tc = self.collapse.tc_s;
+        let span = e.span_s.max(f64::MIN_POSITIVE);
+        let limit_tc = if tc > 0.0 { 1.0 / tc } else { f64::INFINITY };
+        let limit_time = MAX_RAMPS / span;
+        let limit = limit_tc.min(limit_time);
+        if nu.is_finite() && nu <= limit {
+            return Ok(());
+        }
+        let (field, value) = match e.speed_from {
+            SpeedFrom::Initial => ("initial.rms_speed_m_s", self.initial.rms_speed_m_s),
+            SpeedFrom::Sonotrode => ("sonotrode.amplitude_m", self.sonotrode.amplitude_m),
+            SpeedFrom::Gravity => ("gravity.g_m_s2", self.gravity.g_m_s2),
+        };
+        // ν is proportional to the speed scale.
+        let max_speed = e.speed_m_s * limit / nu;
+        let why = if limit_tc <= limit_time {
+            format!("more often than once per contact time collapse.tc_s = {tc} s, so that collisions could not be binary and instantaneous")
+        } else {
+            format!("too often for f64 time stamps to tell its collisions apart over a run of {span} s")
+        };
+        Err(err(
+            field,
+            value,
+            format!(
+                "by kinetic theory each sphere would collide {nu:.3e} times a second at the speed scale {:.3e} m/s this sets, {why}; \
+                 the gas must stay below about {max_speed:.3e} m/s",
+                e.speed_m_s
+            ),
+        ))
+    }
 }
+
+use crate::estimate::SpeedFrom;
+
+/// Shortest length the arithmetic carries (see [`Config::validate`]), m.
+pub const MIN_LENGTH_M: f64 = 1e-100;
+/// Longest length the arithmetic carries, m.
+pub const MAX_LENGTH_M: f64 = 1e100;
+/// Densest shot material accepted, kg/m³.
+pub const MAX_DENSITY_KG_M3: f64 = 1e5;
+/// Most spheres one simulation holds.
+pub const MAX_SPHERES: u32 = 1 << 26;
+/// Most cells of the neighbour grid.
+pub const MAX_CELLS: u64 = 1 << 26;
+/// Most sonotrode ramps, and the least ulps between a sphere's collisions: 2^40.
+const MAX_RAMPS: f64 = 1_099_511_627_776.0;

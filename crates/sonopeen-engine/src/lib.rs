@@ -14,6 +14,7 @@
 //! The crate is organised as the data flows:
 //!
 //! - [`config`]: the parameters, as plain serde structs with validation;
+//! - [`estimate`]: what a configuration will cost, by kinetic theory, before it runs;
 //! - [`math`] and [`sonotrode`]: geometry and root finding, in small pure functions;
 //! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
 //! - [`sim`]: the engine itself, [`Simulation`];
@@ -46,6 +47,7 @@
 pub mod calendar;
 pub mod cells;
 pub mod config;
+pub mod estimate;
 pub mod event;
 pub mod init;
 pub mod math;
@@ -53,5 +55,6 @@ pub mod sim;
 pub mod sonotrode;
 
 pub use config::{Config, ConfigError};
+pub use estimate::Estimate;
 pub use event::{Collision, EventKind, EventSink, State};
 pub use sim::{Counters, EngineError, LazyState, Simulation};

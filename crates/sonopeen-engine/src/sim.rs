@@ -456,11 +456,25 @@ impl Simulation {
     /// Processes every event up to and including `t_end`, reporting collisions to `sink`,
     /// and leaves the clock at `t_end`.
     pub fn run_until<S: EventSink + ?Sized>(&mut self, t_end: f64, sink: &mut S) -> Result<(), EngineError> {
+        self.run_until_at_most(t_end, u64::MAX, sink).map(|_| ())
+    }
+
+    /// Like [`Simulation::run_until`], but returns after at most `max_events` calendar
+    /// events (collisions and cell crossings), so that a caller can report progress and
+    /// honour a stop request however dense the events are. Returns true when `t_end` was
+    /// reached; otherwise the clock stands at the last event processed, and calling again
+    /// continues with the very same events.
+    pub fn run_until_at_most<S: EventSink + ?Sized>(&mut self, t_end: f64, max_events: u64, sink: &mut S) -> Result<bool, EngineError> {
+        let mut budget = max_events;
         loop {
             let (i, t) = self.cal.next();
             if !(t <= t_end) {
                 break;
             }
+            if budget == 0 {
+                return Ok(false);
+            }
+            budget -= 1;
             if t == self.stall.0 {
                 self.stall.1 += 1;
                 if self.stall.1 > STALL_LIMIT {
@@ -475,7 +489,7 @@ impl Simulation {
         if t_end > self.time {
             self.time = t_end;
         }
-        Ok(())
+        Ok(true)
     }
 
     /// Processes events until `count` collisions have been reported (or `t_max` is passed).

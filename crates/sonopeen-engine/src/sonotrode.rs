@@ -30,6 +30,8 @@ pub struct Plate {
     waveform: Waveform,
     /// ω = 2π f.
     omega: f64,
+    /// Start of ramp [`HORIZON_RAMP`]: no contact is predicted from there on.
+    horizon: f64,
 }
 
 /// A sphere's vertical motion: z(t) = z + vz (t − t0) − ½ g (t − t0)².
@@ -53,15 +55,23 @@ impl Vertical {
 /// one period, so this is never reached by a consistent state.
 const MAX_RAMPS: usize = 1 << 20;
 
+/// Ramps beyond this index are never reached: a validated run passes fewer than 2^40
+/// (`Config::validate`), and ramp indices up to here are exact in f64 and far from
+/// overflowing i64. A contact predicted past it is a contact that never happens.
+const HORIZON_RAMP: i64 = 1 << 50;
+
 impl Plate {
     pub fn new(s: &Sonotrode) -> Plate {
-        Plate {
+        let mut plate = Plate {
             amplitude: s.amplitude_m,
             frequency: s.frequency_hz,
             phase_cycles: s.phase_rad / std::f64::consts::TAU,
             waveform: s.waveform,
             omega: std::f64::consts::TAU * s.frequency_hz,
-        }
+            horizon: f64::INFINITY,
+        };
+        plate.horizon = plate.ramp_start(HORIZON_RAMP);
+        plate
     }
 
     /// True when the plate does not move (A = 0): a static floor at z = 0.
@@ -132,6 +142,9 @@ impl Plate {
         }
         let top = half_sigma + self.amplitude;
         let mut t = t_from;
+        if !(t < self.horizon) {
+            return f64::INFINITY;
+        }
         let mut k = self.ramp_index(t);
         for _ in 0..MAX_RAMPS {
             let (z, vz) = p.at(t);
@@ -142,6 +155,9 @@ impl Plate {
                     return f64::INFINITY;
                 }
                 t += dt;
+                if !(t < self.horizon) {
+                    return f64::INFINITY;
+                }
                 k = self.ramp_index(t);
             }
             // Inside the band: walk ramps until contact or until the sphere leaves upward.

@@ -5,6 +5,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use sonopeen_pipeline::{analyse_all, plan, record_all, write_report, Pipeline, Progress};
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use anyhow::bail;
 
 #[derive(Parser)]
 #[command(name = "sonopeen-pipeline", version, about = "Record, analyse and report a declarative sonopeen pipeline")]
@@ -53,7 +56,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             bar.enable_steady_tick(std::time::Duration::from_millis(200));
             let progress = Bar(bar);
             progress.message(&format!("pipeline {}: {} runs, {} analyses, {parallel} at once", p.name, list.len(), p.analyses.len()));
-            let recorded = record_all(&list, parallel, &progress)?;
+            // Ctrl-C: every run under way stops at its next step with its file finished, and
+            // the next `run` continues it exactly.
+            let stop = Arc::new(AtomicBool::new(false));
+            let flag = stop.clone();
+            let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+            let summary = record_all(&list, parallel, &progress, &stop)?;
+            if stop.load(Ordering::SeqCst) {
+                progress.0.finish_and_clear();
+                bail!(
+                    "interrupted: {} runs recorded, {} stopped with their recordings finished up to there; `sonopeen-pipeline run {}` continues them",
+                    summary.recorded,
+                    summary.interrupted,
+                    dir.display()
+                );
+            }
+            let recorded = summary.recorded;
             analyse_all(&p, &dir, &list, &progress)?;
             let wall = started.elapsed().as_secs_f64();
             if let Some(path) = write_report(&p, &dir, &list, wall)? {

@@ -3,6 +3,12 @@
 
 use sonopeen_pipeline::{analyse_all, plan, record_all, write_report, Pipeline, Progress};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Records with no stop request.
+fn record(jobs: &[sonopeen_pipeline::Job]) -> usize {
+    record_all(jobs, 2, &Quiet, &AtomicBool::new(false)).unwrap().recorded
+}
 
 struct Quiet;
 impl Progress for Quiet {
@@ -62,14 +68,14 @@ fn sweeps_expand_and_runs_are_cached_by_configuration_hash() {
     assert_eq!(names, ["cw-c-1.0", "cw-c-0.2", "h-height_m-0.03", "h-height_m-0.04"]);
     assert_eq!(jobs[1].config.restitution.side_wall.normal(0.0), 0.2);
     assert!(jobs[0].hash != jobs[1].hash, "different configurations hash differently");
-    assert_eq!(record_all(&jobs, 2, &Quiet).unwrap(), 4);
-    assert_eq!(record_all(&jobs, 2, &Quiet).unwrap(), 0, "all cached the second time");
+    assert_eq!(record(&jobs), 4);
+    assert_eq!(record(&jobs), 0, "all cached the second time");
     // Change one value: only that run is recorded again.
     let changed = TINY.replace("values = [1.0, 0.2]", "values = [1.0, 0.3]");
     std::fs::write(d.join("pipeline.toml"), &changed).unwrap();
     let p2 = Pipeline::load(&d).unwrap();
     let jobs2 = p2.jobs(&d).unwrap();
-    assert_eq!(record_all(&jobs2, 2, &Quiet).unwrap(), 1);
+    assert_eq!(record(&jobs2), 1);
     // Analyses and the report.
     let jobs = p.jobs(&d).unwrap();
     analyse_all(&p, &d, &jobs, &Quiet).unwrap();
@@ -106,4 +112,37 @@ fn bad_pipelines_are_clear_errors() {
         assert!(msg.contains(needle), "`{needle}` not in: {msg}");
         std::fs::remove_dir_all(&d).ok();
     }
+}
+
+/// Raises the stop request as soon as a run starts, as a Ctrl-C would.
+struct StopAtStart<'a>(&'a AtomicBool);
+impl Progress for StopAtStart<'_> {
+    fn message(&self, text: &str) {
+        if text.contains(": recording ") {
+            self.0.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+#[test]
+fn an_interrupted_pipeline_continues_each_run_to_the_same_recording() {
+    let toml = "name = \"stop\"\n[[runs]]\nname = \"a\"\npreset = \"sec3.1-cw0.60\"\nset = [\"run.warmup_s=0.1\", \"run.duration_s=0.4\"]\n";
+    let (d, whole) = (dir("stop", toml), dir("whole", toml));
+    let p = Pipeline::load(&d).unwrap();
+    let jobs = p.jobs(&d).unwrap();
+    let stop = AtomicBool::new(false);
+    let summary = record_all(&jobs, 1, &StopAtStart(&stop), &stop).unwrap();
+    assert_eq!((summary.recorded, summary.interrupted), (0, 1));
+    let partial = jobs[0].file.with_extension("mcap.partial");
+    assert!(partial.exists() && !jobs[0].file.exists(), "stopped early, its file finished but not in place");
+    let reached = sonopeen_record::Recording::open(&partial).unwrap().end_time().unwrap();
+    assert!(reached < 0.5, "stopped at {reached} s, before the end");
+    // The next call continues it; the result is the recording of an uninterrupted run.
+    assert_eq!(record(&jobs), 1);
+    assert!(!partial.exists());
+    let jobs_whole = Pipeline::load(&whole).unwrap().jobs(&whole).unwrap();
+    assert_eq!(record(&jobs_whole), 1);
+    assert!(std::fs::read(&jobs[0].file).unwrap() == std::fs::read(&jobs_whole[0].file).unwrap(), "byte for byte");
+    std::fs::remove_dir_all(&d).ok();
+    std::fs::remove_dir_all(&whole).ok();
 }

@@ -9,6 +9,7 @@ use sonopeen_engine::{Config, Counters, EventKind, LazyState, State};
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 /// Why a recording cannot be read.
@@ -195,15 +196,21 @@ impl Recording {
     fn raw(&self) -> impl Iterator<Item = Result<Message, RecordError>> + '_ {
         // A worker thread walks the file and decompresses chunk after chunk, a few ahead of
         // the consumer, so that decompression overlaps decoding and analysis.
+        // The worker stops, and is joined, when the iterator is dropped (see `Prefetch`).
         let (tx, rx) = std::sync::mpsc::sync_channel::<Vec<Result<Message, RecordError>>>(4);
         let map = self.map.clone();
         let path = self.path.clone();
         let complete = self.is_complete();
-        std::thread::spawn(move || {
+        let stop = Arc::new(AtomicBool::new(false));
+        let stopped = stop.clone();
+        let worker = std::thread::spawn(move || {
             let corrupt = |why: String| RecordError::Corrupt { path: path.clone(), why };
             let mut reader = Records { map: &map, at: mcap::MAGIC.len() };
             let mut channels = Channels::default();
             loop {
+                if stopped.load(Ordering::Relaxed) {
+                    return;
+                }
                 let mut batch = Vec::new();
                 let start = reader.at;
                 let step = match reader.next() {
@@ -240,7 +247,7 @@ impl Recording {
                 }
             }
         });
-        rx.into_iter().flatten()
+        Prefetch { rx: Some(rx), batch: Vec::new().into_iter(), stop, worker: Some(worker) }
     }
 
     fn items(&self) -> impl Iterator<Item = Result<Item, RecordError>> + '_ {
@@ -566,15 +573,22 @@ impl Recording {
     }
 
     /// Starts the continuation of an interrupted run: copies everything up to and
-    /// including the last keyframe into a new recording at `out`, and returns it with that
-    /// keyframe, from which the simulation resumes.
+    /// including the last keyframe on the keyframe grid into a new recording at `out`, and
+    /// returns it with that keyframe, from which the simulation resumes.
     pub fn resume_into(&self, out: &Path) -> Result<(Recorder, Keyframe), RecordError> {
-        // Find the last keyframe first, so nothing is written if there is none.
+        // Find the last keyframe on the keyframe grid first, so nothing is written if there
+        // is none. A stop keyframe after it (Ctrl-C, see `session::drive`) is passed over:
+        // the run continues from the grid keyframe, which gives the same events again, so
+        // that the file becomes the uninterrupted run's byte for byte.
+        let delta = self.recorder_options().keyframe_interval_s;
         let mut last = None;
         for (k, item) in self.raw().enumerate() {
             let (slot, _, _, data) = item?;
             if slot == KEYFRAMES {
-                last = Some((k, data));
+                let (h, _) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+                if crate::session::on_grid(h.time_s, delta) {
+                    last = Some((k, data));
+                }
             }
         }
         let Some((stop, data)) = last else {
@@ -590,6 +604,42 @@ impl Recording {
             rec.copy(slot, log, publish, &data)?;
         }
         Ok((rec, Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
+    }
+}
+
+/// The messages that [`Recording::raw`]'s worker thread decompresses ahead. Dropping it
+/// stops the worker and waits for it, so that no thread outlives the iterator and goes on
+/// reading the mapped file (which its owner may then rewrite: a read past a file's new end
+/// through a map is a SIGBUS, as the fuzzer found).
+struct Prefetch {
+    rx: Option<std::sync::mpsc::Receiver<Vec<Result<Message, RecordError>>>>,
+    batch: std::vec::IntoIter<Result<Message, RecordError>>,
+    stop: Arc<AtomicBool>,
+    worker: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Iterator for Prefetch {
+    type Item = Result<Message, RecordError>;
+
+    #[inline]
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            if let Some(m) = self.batch.next() {
+                return Some(m);
+            }
+            self.batch = self.rx.as_ref()?.recv().ok()?.into_iter();
+        }
+    }
+}
+
+impl Drop for Prefetch {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        // Closing the channel fails the worker's next send, should it be waiting in one.
+        self.rx = None;
+        if let Some(worker) = self.worker.take() {
+            let _ = worker.join();
+        }
     }
 }
 

@@ -18,7 +18,11 @@ pub trait Monitor {
     fn progress(&mut self, _sim: &Simulation) {}
     /// Called once, when the simulation reaches the end of the warm-up.
     fn warmup_done(&mut self, _sim: &Simulation) {}
-    /// Polled after every step: true stops the run cleanly (final keyframe, finished file).
+    /// Called while a step is still under way, every [`BUSY_EVENTS`] events, when the
+    /// events are so dense that a step takes long (for a progress bar's honest rate).
+    fn busy(&mut self, _sim: &Simulation) {}
+    /// Polled after every step, and while a long step is under way: true stops the run
+    /// cleanly (final keyframe, finished file).
     fn stop_requested(&self) -> bool {
         false
     }
@@ -45,6 +49,10 @@ impl EventSink for Tee<'_> {
     }
 }
 
+/// Events processed between two looks at the monitor inside one step: about a tenth of a
+/// second of this engine's work.
+pub const BUSY_EVENTS: u64 = 1 << 17;
+
 /// A monitor that does nothing.
 impl Monitor for () {}
 
@@ -57,7 +65,7 @@ pub enum RunError {
     Write(#[from] WriteError),
     #[error(transparent)]
     Record(#[from] RecordError),
-    #[error("{0}")]
+    #[error(transparent)]
     Invalid(#[from] sonopeen_engine::ConfigError),
     #[error("cannot move {from} to {to}: {reason}")]
     Rename { from: PathBuf, to: PathBuf, reason: std::io::Error },
@@ -86,6 +94,12 @@ fn first_after(t: f64, delta: f64) -> u64 {
     m
 }
 
+/// Whether `t` is a point m Δ of the grid of step `delta`, in the grid's own arithmetic.
+pub(crate) fn on_grid(t: f64, delta: f64) -> bool {
+    let m = (t / delta).round();
+    m >= 0.0 && [m - 1.0, m, m + 1.0].iter().any(|&k| k >= 0.0 && (k as u64) as f64 * delta == t)
+}
+
 /// Runs `sim` from its current time to `end`, recording into `recorder` if given.
 pub fn drive(
     sim: &mut Simulation,
@@ -112,13 +126,23 @@ pub fn drive(
         if !warm && warmup < target {
             target = warmup;
         }
-        // Progress slices inside a step do not change the events.
-        while sim.time() < target {
+        // Progress slices inside a step, and the looks at the monitor inside a slice, do not
+        // change the events.
+        'slices: while sim.time() < target {
             let slice = (sim.time() + step).min(target);
-            match (recorder.as_deref_mut(), monitor.tap()) {
-                (Some(r), None) => sim.run_until(slice, r as &mut dyn EventSink)?,
-                (None, None) => sim.run_until(slice, &mut ())?,
-                (recorder, Some(tap)) => sim.run_until(slice, &mut Tee { recorder, tap })?,
+            loop {
+                let reached = match (recorder.as_deref_mut(), monitor.tap()) {
+                    (Some(r), None) => sim.run_until_at_most(slice, BUSY_EVENTS, r as &mut dyn EventSink)?,
+                    (None, None) => sim.run_until_at_most(slice, BUSY_EVENTS, &mut ())?,
+                    (recorder, Some(tap)) => sim.run_until_at_most(slice, BUSY_EVENTS, &mut Tee { recorder, tap })?,
+                };
+                if reached {
+                    break;
+                }
+                monitor.busy(sim);
+                if monitor.stop_requested() {
+                    break 'slices;
+                }
             }
             monitor.progress(sim);
             if monitor.stop_requested() {
@@ -130,14 +154,9 @@ pub fn drive(
             warm = true;
             monitor.warmup_done(sim);
         }
-        if monitor.stop_requested() && t < end {
-            if let Some(r) = recorder.as_deref_mut() {
-                if last_key != t {
-                    r.keyframe(t, sim.counters(), &sim.lazy_states())?;
-                }
-            }
-            return Ok(Outcome { time: t, interrupted: true, started_at: start });
-        }
+        let stopping = monitor.stop_requested() && t < end;
+        // The grids' messages due now are written whether or not the run stops here, so
+        // that the file up to its last grid keyframe is the uninterrupted run's.
         if let Some(r) = recorder.as_deref_mut() {
             if t == t_stats || t == end {
                 r.stats(t, sim.kinetic_energy(), sim.potential_energy(), sim.counters())?;
@@ -152,6 +171,18 @@ pub fn drive(
         }
         if t == t_key {
             next_key += 1;
+        }
+        if stopping {
+            // A stop keyframe off the grid: the file holds every event up to t, and a reader
+            // sees the state there. A resume continues from the last keyframe *on* the grid
+            // (see `Recording::resume_into`), so that the finished file is byte for byte the
+            // uninterrupted run's.
+            if let Some(r) = recorder.as_deref_mut() {
+                if last_key != t {
+                    r.keyframe(t, sim.counters(), &sim.lazy_states())?;
+                }
+            }
+            return Ok(Outcome { time: t, interrupted: true, started_at: start });
         }
     }
     Ok(Outcome { time: sim.time(), interrupted: false, started_at: start })

@@ -58,7 +58,7 @@ pub enum WriteError {
     #[error("cannot write recording {path}: {reason}")]
     Mcap { path: PathBuf, reason: mcap::McapError },
     #[error("invalid recorder option `{field}` = {value}: {allowed}")]
-    Option { field: &'static str, value: String, allowed: &'static str },
+    Option { field: &'static str, value: String, allowed: String },
 }
 
 /// Simulated time in integer nanoseconds, MCAP's clock.
@@ -97,6 +97,9 @@ pub(crate) const COLLISIONS: usize = 0;
 pub(crate) const KEYFRAMES: usize = 1;
 pub(crate) const STATS: usize = 2;
 
+/// Most points of the keyframe and statistics grids over one run, 2^40.
+const GRID_POINTS: f64 = 1_099_511_627_776.0;
+
 /// Messages queued for the writer thread before the simulation waits for it.
 const QUEUE: usize = 32;
 
@@ -104,13 +107,27 @@ impl Recorder {
     /// Creates `path` (replacing any file there) and writes the header, the channel
     /// schemas and the configuration.
     pub fn create(path: &Path, config: &Config, options: &RecorderOptions) -> Result<Recorder, WriteError> {
+        let span = config.run.warmup_s + config.run.duration_s;
         for (field, value) in [("keyframe_interval_s", options.keyframe_interval_s), ("stats_interval_s", options.stats_interval_s)] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(WriteError::Option { field, value: value.to_string(), allowed: "a finite number of seconds > 0" });
+                return Err(WriteError::Option { field, value: format!("{value:e}"), allowed: "a finite number of seconds > 0".into() });
+            }
+            // The m-th message of a grid is at m × Δ, computed in f64 (see `session`): m must
+            // stay below 2^40 for those times to be exact to 1/4096 of Δ.
+            if span / value > GRID_POINTS {
+                return Err(WriteError::Option {
+                    field,
+                    value: format!("{value:e}"),
+                    allowed: format!(
+                        "at least (run.warmup_s + run.duration_s) / 2^40 = {:e} s: a run of {span} s would need {:.3e} of them",
+                        span / GRID_POINTS,
+                        span / value
+                    ),
+                });
             }
         }
         if options.block_events == 0 {
-            return Err(WriteError::Option { field: "block_events", value: "0".into(), allowed: "at least 1" });
+            return Err(WriteError::Option { field: "block_events", value: "0".into(), allowed: "at least 1".into() });
         }
         let p = path.to_path_buf();
         let mcap_err = move |reason| WriteError::Mcap { path: p.clone(), reason };

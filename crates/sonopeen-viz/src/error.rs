@@ -28,12 +28,26 @@ pub enum VizError {
     Invalid { field: &'static str, value: String, allowed: String },
     #[error("cannot write the Rerun file {path}: {reason}")]
     Save { path: PathBuf, reason: rerun::RecordingStreamError },
+    // The causes below are in the messages, not chained as sources as well, so that a
+    // report of the whole chain (`{:#}`) says them once.
     #[error("Rerun: {0}")]
-    Rerun(#[from] rerun::RecordingStreamError),
+    Rerun(rerun::RecordingStreamError),
     #[error("Rerun could not serialise a batch: {0}")]
-    Serialise(#[from] rerun::SerializationError),
+    Serialise(rerun::SerializationError),
     #[error("Rerun could not deliver everything to the viewer: {0}")]
     Flush(String),
     #[error(transparent)]
     Record(#[from] sonopeen_record::RecordError),
+}
+
+impl From<rerun::RecordingStreamError> for VizError {
+    fn from(e: rerun::RecordingStreamError) -> Self {
+        VizError::Rerun(e)
+    }
+}
+
+impl From<rerun::SerializationError> for VizError {
+    fn from(e: rerun::SerializationError) -> Self {
+        VizError::Serialise(e)
+    }
 }

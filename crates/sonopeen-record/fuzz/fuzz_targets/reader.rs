@@ -5,7 +5,10 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let path = std::env::temp_dir().join(format!("sonopeen-fuzz-{}.mcap", std::process::id()));
+    // The reader maps a file; a file in memory (/dev/shm) keeps each input cheap.
+    let shm = std::path::Path::new("/dev/shm");
+    let dir = if shm.is_dir() { shm.to_path_buf() } else { std::env::temp_dir() };
+    let path = dir.join(format!("sonopeen-fuzz-{}.mcap", std::process::id()));
     if std::fs::write(&path, data).is_err() {
         return;
     }

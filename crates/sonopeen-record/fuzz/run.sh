@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Coverage-guided fuzzing of the recording reader (libFuzzer through cargo-fuzz) on the
+# stable toolchain, which is all these machines have: RUSTC_BOOTSTRAP=1 lets stable rustc
+# take the -Z flags that cargo-fuzz passes, and --sanitizer none drops AddressSanitizer
+# (stable ships no sanitizer runtimes). Safe Rust needs no ASan to be checked for panics,
+# aborts, unbounded allocations (-rss_limit_mb, -malloc_limit_mb) and hangs (-timeout).
+#
+#   crates/sonopeen-record/fuzz/run.sh [SECONDS]      # default 600
+#
+# Seeds: small real recordings made by `sonopeen run` (every channel and record kind, both
+# compressions), and the corpus of earlier runs in corpus/reader (not committed). A crash
+# lands in artifacts/reader/; reproduce it with
+#   RUSTC_BOOTSTRAP=1 cargo fuzz run reader --sanitizer none artifacts/reader/<file>
+set -euo pipefail
+here="$(cd "$(dirname "$0")" && pwd)"
+root="$(cd "$here/../../.." && pwd)"
+seconds="${1:-600}"
+
+corpus="$here/corpus/reader"
+seeds="$here/seeds"
+mkdir -p "$corpus" "$seeds"
+# A few spheres for a few milliseconds: recordings of a few kilobytes, so that libFuzzer's
+# mutations reach every part of the file. Made with the workspace's own build.
+for mode in "" "--uncompressed"; do
+  (cd "$root" && cargo run --release --locked -q -p sonopeen-cli -- run --preset table1-n50 --set shot.count=3 \
+    --set run.warmup_s=0 --duration 0.02 --keyframe-interval 0.005 --stats-interval 0.005 $mode --quiet \
+    --out "$seeds/seed${mode:+-raw}.mcap" 2>/dev/null)
+done
+
+export RUSTC_BOOTSTRAP=1
+export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HOME/.cache/sonopeen-fuzz-target}"
+if ! cargo fuzz --version >/dev/null 2>&1; then
+  cargo install --locked cargo-fuzz@0.13.2
+fi
+cd "$here"
+cargo fuzz build --sanitizer none -O reader
+cargo fuzz run --sanitizer none -O reader "$corpus" "$seeds" -- \
+  -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1
