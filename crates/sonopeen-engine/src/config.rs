@@ -300,9 +300,14 @@ trait Shown {
 
 impl Shown for f64 {
     fn shown(&self) -> String {
-        let x = self.abs();
-        if *self == 0.0 || (1e-4..1e16).contains(&x) { self.to_string() } else { format!("{self:e}") }
+        shown(*self)
     }
+}
+
+/// A number as a message shows it: in full when of ordinary size (`0.035`, `20000`), in
+/// exponent form otherwise (`1e300`, not the 301 digits that `Display` writes).
+pub fn shown(x: f64) -> String {
+    if x == 0.0 || (1e-4..1e16).contains(&x.abs()) { x.to_string() } else { format!("{x:e}") }
 }
 
 impl Shown for u32 {

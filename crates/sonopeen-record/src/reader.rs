@@ -118,7 +118,7 @@ impl Recording {
             .ok_or_else(|| RecordError::NotSonopeen { path: path.clone(), why: "no configuration in its metadata".into() })?;
         let config = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
             .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
-        let summary = mcap::Summary::read(&map).ok().flatten();
+        let summary = if summary_is_safe(&map) { mcap::Summary::read(&map).ok().flatten() } else { None };
         Ok(Recording { path, map: Arc::new(map), config, metadata, summary })
     }
 
@@ -205,7 +205,7 @@ impl Recording {
         let stopped = stop.clone();
         let worker = std::thread::spawn(move || {
             let corrupt = |why: String| RecordError::Corrupt { path: path.clone(), why };
-            let mut reader = Records { map: &map, at: mcap::MAGIC.len() };
+            let mut reader = Records::of_file(&map);
             let mut channels = Channels::default();
             loop {
                 if stopped.load(Ordering::Relaxed) {
@@ -413,7 +413,7 @@ impl Recording {
                 .get(1..9)
                 .map(|l| u64::from_le_bytes(l.try_into().expect("8 bytes")) as usize)
                 .and_then(|l| bytes.get(9..9usize.saturating_add(l)));
-            let decoded = match body.map(|b| mcap::read::parse_record(bytes[0], b)) {
+            let decoded = match body.map(|b| parse_record(bytes[0], b)) {
                 Some(Ok(mcap::records::Record::Chunk { header, data })) => {
                     let mut batch = Vec::new();
                     let r = decode_chunk(&self.path, &header, &data, &mut channels, &mut batch);
@@ -649,6 +649,20 @@ impl Drop for Prefetch {
 struct Records<'a> {
     map: &'a [u8],
     at: usize,
+    /// The records end with the closing magic (a file) or with the bytes (a chunk).
+    magic_at_end: bool,
+}
+
+impl<'a> Records<'a> {
+    /// The records of a whole file, after its opening magic, up to its closing magic.
+    fn of_file(map: &'a [u8]) -> Records<'a> {
+        Records { map, at: mcap::MAGIC.len(), magic_at_end: true }
+    }
+
+    /// The records of a decompressed chunk, which has no magic.
+    fn of_chunk(content: &'a [u8]) -> Records<'a> {
+        Records { map: content, at: 0, magic_at_end: false }
+    }
 }
 
 impl<'a> Iterator for Records<'a> {
@@ -657,8 +671,10 @@ impl<'a> Iterator for Records<'a> {
     fn next(&mut self) -> Option<Self::Item> {
         let rest = self.map.get(self.at..)?;
         if rest.len() < 9 {
-            // The end magic, or a cut-off record header.
-            return if rest == &mcap::MAGIC[..rest.len().min(8)] && rest.len() == 8 { None } else { Some(Err("the file ends inside a record".into())) };
+            // The end (the closing magic of a file), or a cut-off record header.
+            self.at = self.map.len() + 1;
+            let end = if self.magic_at_end { rest == mcap::MAGIC } else { rest.is_empty() };
+            return if end { None } else { Some(Err("the data ends inside a record".into())) };
         }
         let op = rest[0];
         let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
@@ -667,8 +683,52 @@ impl<'a> Iterator for Records<'a> {
             return Some(Err(format!("a record of {len} bytes runs past the end of the file")));
         };
         self.at += 9 + body.len();
-        Some(mcap::read::parse_record(op, body).map_err(|e| e.to_string()))
+        Some(parse_record(op, body))
     }
+}
+
+/// `mcap::read::parse_record`, with the records that mcap 0.26 would panic on refused
+/// first: it slices an attachment's body before checking its length (read.rs:176), so a
+/// short attachment record panicked the reader (found by the fuzzer).
+fn parse_record(op: u8, body: &[u8]) -> Result<mcap::records::Record<'_>, String> {
+    if op == mcap::records::op::ATTACHMENT && !attachment_fits(body) {
+        return Err("an attachment record is shorter than its own fields".into());
+    }
+    mcap::read::parse_record(op, body).map_err(|e| e.to_string())
+}
+
+/// Whether an attachment record's body holds its fixed fields: log and create time (u64
+/// each), name and media type (u32 length and bytes each), data length (u64) and, after
+/// the data, a CRC (u32).
+fn attachment_fits(body: &[u8]) -> bool {
+    let mut at = 16usize;
+    for _ in 0..2 {
+        let Some(len) = body.get(at..at.saturating_add(4)) else { return false };
+        at = at.saturating_add(4).saturating_add(u32::from_le_bytes(len.try_into().expect("4 bytes")) as usize);
+    }
+    body.len() >= at.saturating_add(8 + 4)
+}
+
+/// Whether the summary section (between the footer's `summary_start` and the footer) is
+/// safe to hand to `mcap::Summary::read`: every record in it parses without the panic
+/// [`parse_record`] guards against. A file whose summary is not is read as one without.
+fn summary_is_safe(map: &[u8]) -> bool {
+    // The footer record (opcode, u64 length 20, then summary_start, summary_offset_start,
+    // CRC) ends just before the closing magic.
+    let footer_at = map.len().checked_sub(mcap::MAGIC.len() + 9 + 20);
+    let Some(footer_at) = footer_at.filter(|&f| f >= mcap::MAGIC.len() && map[f] == mcap::records::op::FOOTER) else { return true };
+    let start = u64::from_le_bytes(map[footer_at + 9..footer_at + 17].try_into().expect("8 bytes"));
+    let Some(section) = usize::try_from(start).ok().filter(|&s| s != 0 && s <= footer_at).map(|s| &map[s..footer_at]) else { return true };
+    let mut at = 0;
+    while let Some(rest) = section.get(at..).filter(|r| r.len() >= 9) {
+        let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
+        let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else { return true };
+        if rest[0] == mcap::records::op::ATTACHMENT && !attachment_fits(body) {
+            return false;
+        }
+        at += 9 + body.len();
+    }
+    true
 }
 
 /// One message: channel slot, log time, publish time, data.
@@ -725,7 +785,7 @@ fn decode_chunk(
         return Err(corrupt_at(path, "a chunk fails its CRC check"));
     }
     let content = Arc::new(content);
-    for record in mcap::read::LinearReader::sans_magic(&content) {
+    for record in Records::of_chunk(&content) {
         let record = record.map_err(|e| corrupt_at(path, e))?;
         channels.take(path, record, Some(&content), out)?;
     }
@@ -792,8 +852,10 @@ impl Channels {
 
 /// The metadata record named `sonopeen`, which the recorder writes before any message.
 fn read_metadata(map: &[u8]) -> Result<BTreeMap<String, String>, String> {
-    let reader = mcap::read::LinearReader::new(map).map_err(|e| e.to_string())?;
-    for record in reader {
+    if !map.starts_with(mcap::MAGIC) {
+        return Err("it does not start with the MCAP magic".into());
+    }
+    for record in Records::of_file(map) {
         match record {
             Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => return Ok(m.metadata),
             Ok(mcap::records::Record::Chunk { .. }) | Ok(mcap::records::Record::Message { .. }) => break,

@@ -2,6 +2,7 @@
 
 use crate::layout::*;
 use mcap::records::{MessageHeader, Metadata};
+use sonopeen_engine::config::shown;
 use sonopeen_engine::{Collision, Config, Counters, EventSink, LazyState};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -110,17 +111,17 @@ impl Recorder {
         let span = config.run.warmup_s + config.run.duration_s;
         for (field, value) in [("keyframe_interval_s", options.keyframe_interval_s), ("stats_interval_s", options.stats_interval_s)] {
             if !(value.is_finite() && value > 0.0) {
-                return Err(WriteError::Option { field, value: format!("{value:e}"), allowed: "a finite number of seconds > 0".into() });
+                return Err(WriteError::Option { field, value: shown(value), allowed: "a finite number of seconds > 0".into() });
             }
             // The m-th message of a grid is at m × Δ, computed in f64 (see `session`): m must
             // stay below 2^40 for those times to be exact to 1/4096 of Δ.
             if span / value > GRID_POINTS {
                 return Err(WriteError::Option {
                     field,
-                    value: format!("{value:e}"),
+                    value: shown(value),
                     allowed: format!(
-                        "at least (run.warmup_s + run.duration_s) / 2^40 = {:e} s: a run of {span} s would need {:.3e} of them",
-                        span / GRID_POINTS,
+                        "at least (run.warmup_s + run.duration_s) / 2^40 = {} s: a run of {span} s would need {:.3e} of them",
+                        shown(span / GRID_POINTS),
                         span / value
                     ),
                 });

@@ -140,9 +140,9 @@ fn a_cut_off_recording_resumes_to_the_uninterrupted_file_bit_for_bit() {
     assert!(outcome.interrupted);
     assert!(Recording::open(&path).unwrap().is_complete());
     session::resume(&path, 0.01, &mut ()).unwrap();
-    let a: Vec<_> = Recording::open(temp("resume-whole.mcap")).unwrap().collisions().map(|r| r.unwrap()).collect();
-    let b: Vec<_> = Recording::open(&path).unwrap().collisions().map(|r| r.unwrap()).collect();
-    assert!(a == b);
+    // It continues from the last keyframe on the grid, so the stop keyframe and the
+    // events after that keyframe are computed again: the very file of the whole run.
+    assert!(std::fs::read(&path).unwrap() == whole, "a resumed Ctrl-C stop differs from the uninterrupted run");
 }
 
 #[test]
@@ -230,6 +230,18 @@ fn bad_files_give_clear_errors_and_never_panic() {
     let e = Recording::open(&path).err().unwrap();
     assert!(matches!(e, RecordError::FutureVersion { found: 2, .. }), "{e}");
     assert!(e.to_string().contains("upgrade sonopeen"));
+
+    // A short attachment record, on which mcap 0.26's record parser panics (a slice
+    // index out of range, found by the fuzzer): inserted after the header record of a
+    // real recording, it is a clear error.
+    let whole = std::fs::read(record(&config("table1-n50", 0.05), "attachment-src.mcap")).unwrap();
+    let header_len = u64::from_le_bytes(whole[9..17].try_into().unwrap()) as usize;
+    let at = 8 + 9 + header_len;
+    let mut bytes = whole[..at].to_vec();
+    bytes.extend_from_slice(&[0x09, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]);
+    bytes.extend_from_slice(&whole[at..]);
+    let e = open_err(&bytes, "short-attachment.mcap");
+    assert!(e.to_string().contains("attachment record is shorter"), "{e}");
 
     // Corrupted bytes anywhere: an error or an early end, never a panic.
     let whole = std::fs::read(record(&config("table1-n50", 0.1), "corrupt-src.mcap")).unwrap();
