@@ -59,28 +59,6 @@ enum Kind {
     Word,
 }
 
-/// The periodic box of the benchmarks and the equation-of-state test.
-const BOX: &str = r#"
-[domain]
-kind = "periodic_box"
-packing_fraction = 0.3
-[shot]
-count = 500
-diameter_m = 0.003
-[gravity]
-g_m_s2 = 0.0
-[restitution]
-pair = { law = "constant", c = 1.0 }
-side_wall = { law = "constant", c = 1.0 }
-cover = { law = "constant", c = 1.0 }
-sonotrode = { law = "constant", c = 1.0 }
-[collapse]
-tc_s = 0.0
-[run]
-seed = 3
-duration_s = 1.0
-"#;
-
 /// Values that break careless code, as TOML.
 const NASTY_REALS: &[&str] = &[
     "nan", "inf", "-inf", "0.0", "-0.0", "-1.0", "1e-300", "-1e-300", "1e300", "-1e300", "5e-324",
@@ -144,10 +122,12 @@ enum Fate {
 
 /// Loads, builds, and runs a bounded number of events while recording them.
 fn try_case(base: usize, sets: &[String]) -> Fate {
+    // The elastic periodic box of the equation-of-state test, as TOML for the overrides.
+    let in_a_box = sonopeen_config::to_toml(&sonopeen_tests::periodic_box(500, 0.3));
     let source = match base {
         0 => Source::Preset("sec3.1-cw0.60"),
         1 => Source::Preset("table1-n200"),
-        _ => Source::Text { toml: BOX, origin: "box" },
+        _ => Source::Text { toml: &in_a_box, origin: "box" },
     };
     let config = match load(source, sets) {
         Ok(c) => c,

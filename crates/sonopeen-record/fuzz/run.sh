@@ -6,6 +6,8 @@
 # aborts, unbounded allocations (-rss_limit_mb, -malloc_limit_mb) and hangs (-timeout).
 #
 #   crates/sonopeen-record/fuzz/run.sh [SECONDS]      # default 600
+#   FUZZ_RUNS=N FUZZ_SEED=S crates/sonopeen-record/fuzz/run.sh   # N inputs from seed S: a
+#                                                     # deterministic run (what CI does)
 #
 # Seeds: small real recordings made by `sonopeen run` (every channel and record kind, both
 # compressions), and the corpus of earlier runs in corpus/reader (not committed). A crash
@@ -34,5 +36,10 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cd "$here"
 cargo fuzz build --sanitizer none -O reader
-cargo fuzz run --sanitizer none -O reader "$corpus" "$seeds" -- \
-  -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1
+limits=(-timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1)
+if [ -n "${FUZZ_RUNS:-}" ]; then
+  limits+=(-runs="$FUZZ_RUNS" -seed="${FUZZ_SEED:-1}")
+else
+  limits+=(-max_total_time="$seconds")
+fi
+cargo fuzz run --sanitizer none -O reader "$corpus" "$seeds" -- "${limits[@]}"
