@@ -1,7 +1,9 @@
 //! `sonopeen bench`: collisions per second of wall time on the reference workloads.
 //!
-//! - the periodic box, elastic, N = 4000, at packing fractions 0.30 and 0.45;
-//! - the chamber with the Table 1 presets at N = 200 and N = 1000.
+//! - the periodic box, elastic, N = 4000 at packing fractions 0.30 and 0.45, and N = 108 000
+//!   at 0.30 (where memory order, not arithmetic, sets the speed);
+//! - the chamber with the Table 1 presets at N = 200 and N = 1000, and the large chamber
+//!   (`large-r100-n8000`: R = 100 mm, N = 8000, the paper's areal density).
 //!
 //! Each workload is equilibrated first, then timed on one thread.
 
@@ -23,14 +25,14 @@ pub struct BenchArgs {
     recording: Option<f64>,
 }
 
-fn box_config(packing_fraction: f64) -> anyhow::Result<sonopeen_engine::Config> {
+fn box_config(count: u32, packing_fraction: f64) -> anyhow::Result<sonopeen_engine::Config> {
     let toml = format!(
         r#"
 [domain]
 kind = "periodic_box"
 packing_fraction = {packing_fraction}
 [shot]
-count = 4000
+count = {count}
 diameter_m = 0.003
 [gravity]
 g_m_s2 = 0.0
@@ -99,11 +101,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         return bench_recording(seconds);
     }
     println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
-    for phi in [0.30, 0.45] {
-        let cfg = box_config(phi)?;
+    for (count, phi) in [(4000, 0.30), (4000, 0.45), (108_000, 0.30)] {
+        let cfg = box_config(count, phi)?;
         let mut sim = Simulation::new(&cfg)?;
         // Melt the fcc start: 50 collisions per sphere.
-        sim.run_collisions(200_000, f64::INFINITY, &mut ())?;
+        sim.run_collisions(50 * u64::from(count), f64::INFINITY, &mut ())?;
         sim.reset_counters();
         let (t_sim0, t0) = (sim.time(), Instant::now());
         sim.run_collisions(args.box_collisions, f64::INFINITY, &mut ())?;
@@ -111,7 +113,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         let n = sim.counters().total();
         println!(
             "{:<34} {:>12} {:>10.3} {:>16.0} {:>18}",
-            format!("periodic box N=4000 phi={phi:.2}"),
+            format!("periodic box N={count} phi={phi:.2}"),
             n,
             wall,
             n as f64 / wall,
@@ -124,7 +126,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             c.stale as f64 / n as f64
         );
     }
-    for preset in ["table1-n200", "table1-n1000"] {
+    for preset in ["table1-n200", "table1-n1000", "large-r100-n8000"] {
         let cfg = sonopeen_config::load(sonopeen_config::Source::Preset(preset), &[])?;
         let mut sim = Simulation::new(&cfg)?;
         sim.run_until(cfg.run.warmup_s, &mut ())?;
