@@ -292,8 +292,7 @@ fn err(field: &str, value: impl Shown, allowed: impl Into<String>) -> ConfigErro
     ConfigError { field: field.to_string(), value: value.shown(), allowed: allowed.into() }
 }
 
-/// A value as a message shows it: numbers of ordinary size in full, others in exponent
-/// form (`1e300`, not the 301 digits that `Display` writes).
+/// A value as a message shows it (see [`shown`] for numbers).
 trait Shown {
     fn shown(&self) -> String;
 }

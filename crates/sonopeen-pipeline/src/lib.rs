@@ -264,22 +264,33 @@ enum Recorded {
 
 /// Records one run into `<file>.partial`, or continues the partial file an interrupted
 /// pipeline left, and moves it into place when it reaches its end. A partial file of
-/// another configuration, or one that cannot be read, is recorded anew.
-fn record_one(job: &Job, stop: &AtomicBool) -> anyhow::Result<(Recorded, bool)> {
+/// another configuration, or one that cannot be read, is recorded anew. Returns how it
+/// ended and the wall time the run has cost so far: kept beside the recording
+/// (`.wall_s`, or `.wall_s.partial` while it is unfinished), so that the report can state
+/// what the runs cost, a run done in several sittings adding them up.
+fn record_one(job: &Job, stop: &AtomicBool) -> anyhow::Result<(Recorded, f64)> {
     std::fs::create_dir_all(job.file.parent().expect("in out/runs"))?;
     let tmp = job.file.with_extension("mcap.partial");
+    let spent = job.file.with_extension("wall_s.partial");
     let resumable = Recording::open(&tmp).is_ok_and(|rec| rec.config() == &job.config && !rec.reaches_planned_end());
+    let before: f64 =
+        if resumable { std::fs::read_to_string(&spent).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0.0) } else { 0.0 };
+    let started = std::time::Instant::now();
     let monitor = &mut StopOn(stop);
     let (_, outcome) = if resumable {
         session::resume(&tmp, 1.0, monitor)?
     } else {
         session::record(&job.config, &tmp, &RecorderOptions::default(), 1.0, monitor)?
     };
+    let wall = before + started.elapsed().as_secs_f64();
     if outcome.interrupted {
-        return Ok((Recorded::Interrupted(outcome.time), resumable));
+        std::fs::write(&spent, format!("{wall}\n"))?;
+        return Ok((Recorded::Interrupted(outcome.time), wall));
     }
     std::fs::rename(&tmp, &job.file)?;
-    Ok((Recorded::Done, resumable))
+    std::fs::write(job.file.with_extension("wall_s"), format!("{wall}\n"))?;
+    let _ = std::fs::remove_file(&spent);
+    Ok((Recorded::Done, wall))
 }
 
 /// What [`record_all`] did.
@@ -317,32 +328,12 @@ pub fn record_all(jobs: &[Job], parallel: usize, progress: &dyn Progress, stop: 
                 if let Some(w) = sonopeen_engine::Estimate::of(&job.config).long_run_warning() {
                     progress.message(&format!("run {}: warning: {w}", job.name));
                 }
-                let started = std::time::Instant::now();
-                let result = record_one(job, stop);
-                let wall = started.elapsed().as_secs_f64();
-                // The wall time is kept beside the recording, so the report can state what
-                // the runs cost; a run done in several sittings adds them up.
-                let spent = job.file.with_extension("wall_s.partial");
-                let before: f64 = match &result {
-                    Ok((_, true)) => std::fs::read_to_string(&spent).ok().and_then(|t| t.trim().parse().ok()).unwrap_or(0.0),
-                    _ => 0.0,
-                };
-                let result = result.and_then(|(how, _)| {
-                    match how {
-                        Recorded::Done => {
-                            std::fs::write(job.file.with_extension("wall_s"), format!("{}\n", before + wall))?;
-                            let _ = std::fs::remove_file(&spent);
-                        }
-                        Recorded::Interrupted(_) => std::fs::write(&spent, format!("{}\n", before + wall))?,
-                    }
-                    Ok(how)
-                });
-                match result {
-                    Ok(Recorded::Done) => {
+                match record_one(job, stop) {
+                    Ok((Recorded::Done, wall)) => {
                         let k = done.fetch_add(1, Ordering::SeqCst) + 1;
-                        progress.message(&format!("run {}: done in {:.1} s ({k} of {total} recorded)", job.name, before + wall))
+                        progress.message(&format!("run {}: done in {wall:.1} s ({k} of {total} recorded)", job.name))
                     }
-                    Ok(Recorded::Interrupted(t)) => {
+                    Ok((Recorded::Interrupted(t), _)) => {
                         interrupted.fetch_add(1, Ordering::SeqCst);
                         progress.message(&format!("run {}: stopped at t = {t} s; its partial recording continues from there at the next run", job.name))
                     }

@@ -710,8 +710,9 @@ fn attachment_fits(body: &[u8]) -> bool {
 }
 
 /// Whether the summary section (between the footer's `summary_start` and the footer) is
-/// safe to hand to `mcap::Summary::read`: every record in it parses without the panic
-/// [`parse_record`] guards against. A file whose summary is not is read as one without.
+/// safe to hand to `mcap::Summary::read`: every record in it parses through
+/// [`parse_record`], which refuses what mcap would panic on. A file whose summary is not
+/// is read as one without.
 fn summary_is_safe(map: &[u8]) -> bool {
     // The footer record (opcode, u64 length 20, then summary_start, summary_offset_start,
     // CRC) ends just before the closing magic.
@@ -719,16 +720,8 @@ fn summary_is_safe(map: &[u8]) -> bool {
     let Some(footer_at) = footer_at.filter(|&f| f >= mcap::MAGIC.len() && map[f] == mcap::records::op::FOOTER) else { return true };
     let start = u64::from_le_bytes(map[footer_at + 9..footer_at + 17].try_into().expect("8 bytes"));
     let Some(section) = usize::try_from(start).ok().filter(|&s| s != 0 && s <= footer_at).map(|s| &map[s..footer_at]) else { return true };
-    let mut at = 0;
-    while let Some(rest) = section.get(at..).filter(|r| r.len() >= 9) {
-        let len = u64::from_le_bytes(rest[1..9].try_into().expect("8 bytes"));
-        let Some(body) = usize::try_from(len).ok().and_then(|l| rest.get(9..9usize.checked_add(l)?)) else { return true };
-        if rest[0] == mcap::records::op::ATTACHMENT && !attachment_fits(body) {
-            return false;
-        }
-        at += 9 + body.len();
-    }
-    true
+    // The section's records, walked and parsed as the data section's are.
+    Records::of_chunk(section).all(|record| record.is_ok())
 }
 
 /// One message: channel slot, log time, publish time, data.
