@@ -5,9 +5,10 @@
 //! records a bounded number of events to completion, well inside a time limit.
 
 use proptest::prelude::*;
-use sonopeen_config::{load, Source};
+use proptest::test_runner::RngSeed;
+use sonopeen_config::{Source, load};
 use sonopeen_engine::Simulation;
-use sonopeen_record::{session, RecorderOptions};
+use sonopeen_record::{RecorderOptions, session};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -61,14 +62,51 @@ enum Kind {
 
 /// Values that break careless code, as TOML.
 const NASTY_REALS: &[&str] = &[
-    "nan", "inf", "-inf", "0.0", "-0.0", "-1.0", "1e-300", "-1e-300", "1e300", "-1e300", "5e-324",
-    "1.7976931348623157e308", "2.2250738585072014e-308", "1e-12", "1e12", "0.5", "1.0", "1.5",
+    "nan",
+    "inf",
+    "-inf",
+    "0.0",
+    "-0.0",
+    "-1.0",
+    "1e-300",
+    "-1e-300",
+    "1e300",
+    "-1e300",
+    "5e-324",
+    "1.7976931348623157e308",
+    "2.2250738585072014e-308",
+    "1e-12",
+    "1e12",
+    "0.5",
+    "1.0",
+    "1.5",
 ];
 const NASTY_INTEGERS: &[&str] = &[
-    "0", "-1", "1", "2", "4294967295", "4294967296", "9007199254740993", "9223372036854775807",
-    "-9223372036854775808", "100000000", "1000",
+    "0",
+    "-1",
+    "1",
+    "2",
+    "4294967295",
+    "4294967296",
+    "9007199254740993",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "100000000",
+    "1000",
 ];
-const WORDS: &[&str] = &["\"chamber\"", "\"periodic_box\"", "\"sine\"", "\"triangle\"", "\"constant\"", "\"threshold\"", "\"\"", "\"x\"", "true", "[1, 2]", "{ a = 1 }"];
+const WORDS: &[&str] = &[
+    "\"chamber\"",
+    "\"periodic_box\"",
+    "\"sine\"",
+    "\"triangle\"",
+    "\"constant\"",
+    "\"threshold\"",
+    "\"\"",
+    "\"x\"",
+    "true",
+    "[1, 2]",
+    "{ a = 1 }",
+];
 
 /// A value for a key: mostly of its own kind, sometimes of another.
 fn value(kind: Kind) -> BoxedStrategy<String> {
@@ -76,28 +114,37 @@ fn value(kind: Kind) -> BoxedStrategy<String> {
     let nasty_integer = prop::sample::select(NASTY_INTEGERS).prop_map(str::to_string);
     let word = prop::sample::select(WORDS).prop_map(str::to_string);
     // Log-uniform over 10^±15, either sign: the ordinary and the merely extreme.
-    let real = (-15.0f64..15.0, any::<bool>()).prop_map(|(e, neg)| format!("{:e}", if neg { -1.0 } else { 1.0 } * 10f64.powf(e)));
+    let real = (-15.0f64..15.0, any::<bool>())
+        .prop_map(|(e, neg)| format!("{:e}", if neg { -1.0 } else { 1.0 } * 10f64.powf(e)));
     let integer = (0u32..=3000).prop_map(|n| n.to_string());
     match kind {
-        Kind::Real => prop_oneof![4 => nasty_real, 4 => real, 1 => nasty_integer, 1 => word].boxed(),
-        Kind::Integer => prop_oneof![4 => nasty_integer, 4 => integer, 1 => nasty_real, 1 => word].boxed(),
+        Kind::Real => {
+            prop_oneof![4 => nasty_real, 4 => real, 1 => nasty_integer, 1 => word].boxed()
+        }
+        Kind::Integer => {
+            prop_oneof![4 => nasty_integer, 4 => integer, 1 => nasty_real, 1 => word].boxed()
+        }
         Kind::Word => prop_oneof![6 => word, 1 => nasty_real, 1 => nasty_integer].boxed(),
     }
 }
 
 /// One to three `--set` overrides.
 fn overrides() -> impl Strategy<Value = Vec<String>> {
-    let one = prop::sample::select(KEYS).prop_flat_map(|(key, kind)| value(kind).prop_map(move |v| format!("{key}={v}")));
+    let one = prop::sample::select(KEYS)
+        .prop_flat_map(|(key, kind)| value(kind).prop_map(move |v| format!("{key}={v}")));
     prop::collection::vec(one, 1..=3)
 }
 
 /// A value in the range a user might really try: restitution coefficients in [0, 1], other
 /// reals positive over ten decades around the SI scale of the chamber, counts up to 3000.
 fn plausible(key: &'static str, kind: Kind) -> BoxedStrategy<String> {
-    let coefficient = key.starts_with("restitution.") && (key.ends_with(".c") || key.ends_with(".c0") || key.ends_with(".tangential"));
+    let coefficient = key.starts_with("restitution.")
+        && (key.ends_with(".c") || key.ends_with(".c0") || key.ends_with(".tangential"));
     match kind {
         Kind::Real if coefficient => (0.0f64..=1.0).prop_map(|c| format!("{c:e}")).boxed(),
-        Kind::Real => (-7.0f64..3.0).prop_map(|e| format!("{:e}", 10f64.powf(e))).boxed(),
+        Kind::Real => (-7.0f64..3.0)
+            .prop_map(|e| format!("{:e}", 10f64.powf(e)))
+            .boxed(),
         Kind::Integer => (1u32..=3000).prop_map(|n| n.to_string()).boxed(),
         Kind::Word => value(kind),
     }
@@ -105,7 +152,8 @@ fn plausible(key: &'static str, kind: Kind) -> BoxedStrategy<String> {
 
 /// One to three plausible overrides, each of a key that the base configuration has.
 fn plausible_overrides() -> impl Strategy<Value = Vec<String>> {
-    let one = prop::sample::select(KEYS).prop_flat_map(|(key, kind)| plausible(key, kind).prop_map(move |v| format!("{key}={v}")));
+    let one = prop::sample::select(KEYS)
+        .prop_flat_map(|(key, kind)| plausible(key, kind).prop_map(move |v| format!("{key}={v}")));
     prop::collection::vec(one, 1..=3)
 }
 
@@ -117,7 +165,10 @@ const EVENT_BOUND: u64 = 20_000;
 enum Fate {
     Refused(String),
     /// Ran its bounded number of calendar events (or to its end); the clock stands there.
-    Ran { time: f64, end: f64 },
+    Ran {
+        time: f64,
+        end: f64,
+    },
 }
 
 /// Loads, builds, and runs a bounded number of events while recording them.
@@ -127,7 +178,10 @@ fn try_case(base: usize, sets: &[String]) -> Fate {
     let source = match base {
         0 => Source::Preset("sec3.1-cw0.60"),
         1 => Source::Preset("table1-n200"),
-        _ => Source::Text { toml: &in_a_box, origin: "box" },
+        _ => Source::Text {
+            toml: &in_a_box,
+            origin: "box",
+        },
     };
     let config = match load(source, sets) {
         Ok(c) => c,
@@ -137,7 +191,11 @@ fn try_case(base: usize, sets: &[String]) -> Fate {
         Ok(s) => s,
         Err(e) => return Fate::Refused(e.to_string()),
     };
-    let file = std::env::temp_dir().join(format!("sonopeen-hardening-{}-{:?}.mcap", std::process::id(), std::thread::current().id()));
+    let file = std::env::temp_dir().join(format!(
+        "sonopeen-hardening-{}-{:?}.mcap",
+        std::process::id(),
+        std::thread::current().id()
+    ));
     let options = RecorderOptions::default();
     let mut recorder = match session::start_recording(&file, &sim, &options) {
         Ok(r) => r,
@@ -150,7 +208,10 @@ fn try_case(base: usize, sets: &[String]) -> Fate {
     match (ran, finished) {
         (Err(e), _) => Fate::Refused(e.to_string()),
         (_, Err(e)) => Fate::Refused(e.to_string()),
-        (Ok(_), Ok(())) => Fate::Ran { time: sim.time(), end },
+        (Ok(_), Ok(())) => Fate::Ran {
+            time: sim.time(),
+            end,
+        },
     }
 }
 
@@ -175,7 +236,31 @@ fn judge(base: usize, sets: Vec<String>) -> Result<Fate, String> {
 
 /// Cases per property: `default`, or `SONOPEEN_PROPTEST_CASES` for a longer search.
 fn cases(default: u32) -> u32 {
-    std::env::var("SONOPEEN_PROPTEST_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+    std::env::var("SONOPEEN_PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// The search: the same cases on every run (seed 1, so that CI is repeatable), or
+/// `SONOPEEN_PROPTEST_SEED=N` (a number, or `random`) to search elsewhere. Shrinking a
+/// failure stops after two minutes: each hang it retries costs the 60 s limit.
+fn config(default_cases: u32) -> ProptestConfig {
+    let rng_seed = match std::env::var("SONOPEEN_PROPTEST_SEED").ok().as_deref() {
+        Some("random") => RngSeed::Random,
+        Some(n) => RngSeed::Fixed(
+            n.parse()
+                .expect("SONOPEEN_PROPTEST_SEED: a number or `random`"),
+        ),
+        None => RngSeed::Fixed(1),
+    };
+    ProptestConfig {
+        cases: cases(default_cases),
+        failure_persistence: None,
+        rng_seed,
+        max_shrink_time: 120_000,
+        ..ProptestConfig::default()
+    }
 }
 
 /// The verdict on one case: a panic, a hang, a nameless refusal or a run past its bound
@@ -191,19 +276,38 @@ fn check(base: usize, sets: Vec<String>) -> Result<(), TestCaseError> {
             // full, or the table where an unknown key was found), or the override that
             // could not be applied.
             let named = KEYS.iter().any(|(k, _)| message.contains(k))
-                || ["`domain`", "`shot`", "`sonotrode`", "`restitution.", "bad override"].iter().any(|t| message.contains(t));
-            prop_assert!(named && message.len() > 20, "{:?}: unhelpful message: {}", sets, message);
+                || [
+                    "`domain`",
+                    "`shot`",
+                    "`sonotrode`",
+                    "`restitution.",
+                    "bad override",
+                ]
+                .iter()
+                .any(|t| message.contains(t));
+            prop_assert!(
+                named && message.len() > 20,
+                "{:?}: unhelpful message: {}",
+                sets,
+                message
+            );
         }
         Ok(Fate::Ran { time, end }) => {
             // It stopped at the event bound (or at its end), not past its end.
-            prop_assert!(time <= end, "{:?}: the clock ran to {} s, past the end {} s", sets, time, end)
+            prop_assert!(
+                time <= end,
+                "{:?}: the clock ran to {} s, past the end {} s",
+                sets,
+                time,
+                end
+            )
         }
     }
     Ok(())
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(2000), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config(2000))]
 
     #[test]
     fn no_input_panics_or_hangs(base in 0usize..3, sets in overrides()) {
@@ -212,7 +316,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(500), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(config(500))]
 
     /// Values of the right kind and a plausible size, most of which run.
     #[test]
@@ -228,6 +332,7 @@ fn the_reported_inputs_are_refused_with_their_key() {
         ("sonotrode.frequency_hz=1e12", "sonotrode.frequency_hz"),
         ("sonotrode.phase_rad=1e300", "sonotrode.phase_rad"),
         ("sonotrode.frequency_hz=1e9", "sonotrode.frequency_hz"),
+        ("sonotrode.frequency_hz=5e-324", "sonotrode.frequency_hz"),
         ("initial.rms_speed_m_s=1e9", "initial.rms_speed_m_s"),
         ("gravity.g_m_s2=1e300", "gravity.g_m_s2"),
         ("domain.radius_m=1e300", "domain.radius_m"),
@@ -241,4 +346,3 @@ fn the_reported_inputs_are_refused_with_their_key() {
         }
     }
 }
-

@@ -194,7 +194,10 @@ fn one() -> f64 {
 
 impl Surface {
     /// A perfectly elastic, smooth surface.
-    pub const ELASTIC: Surface = Surface::Constant { c: 1.0, tangential: 1.0 };
+    pub const ELASTIC: Surface = Surface::Constant {
+        c: 1.0,
+        tangential: 1.0,
+    };
 
     /// Normal restitution for a normal impact speed `v_n` ≥ 0, eq (5):
     ///
@@ -282,14 +285,22 @@ pub struct ConfigError {
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "invalid `{}` = {}: {}", self.field, self.value, self.allowed)
+        write!(
+            f,
+            "invalid `{}` = {}: {}",
+            self.field, self.value, self.allowed
+        )
     }
 }
 
 impl std::error::Error for ConfigError {}
 
 fn err(field: &str, value: impl Shown, allowed: impl Into<String>) -> ConfigError {
-    ConfigError { field: field.to_string(), value: value.shown(), allowed: allowed.into() }
+    ConfigError {
+        field: field.to_string(),
+        value: value.shown(),
+        allowed: allowed.into(),
+    }
 }
 
 /// A value as a message shows it (see [`shown`] for numbers).
@@ -306,7 +317,11 @@ impl Shown for f64 {
 /// A number as a message shows it: in full when of ordinary size (`0.035`, `20000`), in
 /// exponent form otherwise (`1e300`, not the 301 digits that `Display` writes).
 pub fn shown(x: f64) -> String {
-    if x == 0.0 || (1e-4..1e16).contains(&x.abs()) { x.to_string() } else { format!("{x:e}") }
+    if x == 0.0 || (1e-4..1e16).contains(&x.abs()) {
+        x.to_string()
+    } else {
+        format!("{x:e}")
+    }
 }
 
 impl Shown for u32 {
@@ -343,7 +358,11 @@ fn unit_interval(field: &str, x: f64) -> Result<(), ConfigError> {
     if (0.0..=1.0).contains(&x) {
         Ok(())
     } else {
-        Err(err(field, x, "a coefficient of restitution must lie in [0, 1]"))
+        Err(err(
+            field,
+            x,
+            "a coefficient of restitution must lie in [0, 1]",
+        ))
     }
 }
 
@@ -354,7 +373,11 @@ impl Surface {
                 unit_interval(&format!("{path}.c"), c)?;
                 unit_interval(&format!("{path}.tangential"), tangential)
             }
-            Surface::Threshold { c0, v0_m_s, tangential } => {
+            Surface::Threshold {
+                c0,
+                v0_m_s,
+                tangential,
+            } => {
                 unit_interval(&format!("{path}.c0"), c0)?;
                 positive(&format!("{path}.v0_m_s"), v0_m_s)?;
                 unit_interval(&format!("{path}.tangential"), tangential)
@@ -377,7 +400,11 @@ impl Config {
         non_negative("sonotrode.amplitude_m", s.amplitude_m)?;
         positive("sonotrode.frequency_hz", s.frequency_hz)?;
         if !s.phase_rad.is_finite() {
-            return Err(err("sonotrode.phase_rad", s.phase_rad, "a finite angle in radians"));
+            return Err(err(
+                "sonotrode.phase_rad",
+                s.phase_rad,
+                "a finite angle in radians",
+            ));
         }
         let r = &self.restitution;
         r.pair.validate("restitution.pair")?;
@@ -397,7 +424,9 @@ impl Config {
                     return Err(err(
                         "domain.radius_m",
                         radius_m,
-                        format!("the chamber must be wider than one sphere: radius > shot.diameter_m = {sigma}"),
+                        format!(
+                            "the chamber must be wider than one sphere: radius > shot.diameter_m = {sigma}"
+                        ),
                     ));
                 }
                 let min_h = sigma + s.amplitude_m;
@@ -412,7 +441,8 @@ impl Config {
                     ));
                 }
                 self.validate_grid()?;
-                let capacity = crate::init::chamber_capacity(radius_m, height_m, sigma, s.amplitude_m);
+                let capacity =
+                    crate::init::chamber_capacity(radius_m, height_m, sigma, s.amplitude_m);
                 if self.shot.count as usize > capacity {
                     return Err(err(
                         "shot.count",
@@ -470,7 +500,13 @@ impl Config {
             if (MIN_LENGTH_M..=MAX_LENGTH_M).contains(&x) {
                 Ok(())
             } else {
-                Err(err(field, x, format!("a length between {MIN_LENGTH_M:e} m and {MAX_LENGTH_M:e} m is required (lengths enter squared, twice, into the collision arithmetic)")))
+                Err(err(
+                    field,
+                    x,
+                    format!(
+                        "a length between {MIN_LENGTH_M:e} m and {MAX_LENGTH_M:e} m is required (lengths enter squared, twice, into the collision arithmetic)"
+                    ),
+                ))
             }
         };
         scale("shot.diameter_m", self.shot.diameter_m)?;
@@ -479,25 +515,37 @@ impl Config {
             scale("domain.height_m", height_m)?;
         }
         if self.sonotrode.amplitude_m > MAX_LENGTH_M {
-            return Err(err("sonotrode.amplitude_m", self.sonotrode.amplitude_m, format!("at most {MAX_LENGTH_M:e} m")));
+            return Err(err(
+                "sonotrode.amplitude_m",
+                self.sonotrode.amplitude_m,
+                format!("at most {MAX_LENGTH_M:e} m"),
+            ));
         }
         if self.shot.density_kg_m3 > MAX_DENSITY_KG_M3 {
             return Err(err(
                 "shot.density_kg_m3",
                 self.shot.density_kg_m3,
-                format!("at most {MAX_DENSITY_KG_M3:e} kg/m³ (osmium, the densest element, is 22 590 kg/m³)"),
+                format!(
+                    "at most {MAX_DENSITY_KG_M3:e} kg/m³ (osmium, the densest element, is 22 590 kg/m³)"
+                ),
             ));
         }
         if self.shot.count > MAX_SPHERES {
             return Err(err(
                 "shot.count",
                 self.shot.count,
-                format!("at most 2^26 = {MAX_SPHERES} spheres: the engine keeps about 160 bytes per sphere, so 2^26 of them already take 10 GiB"),
+                format!(
+                    "at most 2^26 = {MAX_SPHERES} spheres: the engine keeps about 160 bytes per sphere, so 2^26 of them already take 10 GiB"
+                ),
             ));
         }
         let span = self.run.warmup_s + self.run.duration_s;
         if !span.is_finite() {
-            return Err(err("run.duration_s", self.run.duration_s, "run.warmup_s + run.duration_s must be a finite time"));
+            return Err(err(
+                "run.duration_s",
+                self.run.duration_s,
+                "run.warmup_s + run.duration_s must be a finite time",
+            ));
         }
         Ok(())
     }
@@ -511,7 +559,11 @@ impl Config {
             Domain::Chamber { radius_m, height_m } => {
                 let across = (2.0 * radius_m - sigma) / sigma;
                 let up = (height_m - sigma + self.sonotrode.amplitude_m) / sigma;
-                let field = if across >= up { ("domain.radius_m", radius_m) } else { ("domain.height_m", height_m) };
+                let field = if across >= up {
+                    ("domain.radius_m", radius_m)
+                } else {
+                    ("domain.height_m", height_m)
+                };
                 (field.0, field.1, [across, across, up])
             }
             Domain::PeriodicBox { packing_fraction } => {
@@ -544,6 +596,17 @@ impl Config {
         if !matches!(self.domain, Domain::Chamber { .. }) || s.amplitude_m == 0.0 {
             return Ok(());
         }
+        if s.frequency_hz < MIN_FREQUENCY_HZ {
+            return Err(err(
+                "sonotrode.frequency_hz",
+                s.frequency_hz,
+                format!(
+                    "at least {MIN_FREQUENCY_HZ:e} Hz: the plate's ramps start at (k/2 − φ/2π)/f, which must stay finite \
+                     (a period of at most {:e} s, the bound on lengths in time)",
+                    1.0 / MIN_FREQUENCY_HZ
+                ),
+            ));
+        }
         let tc = self.collapse.tc_s;
         if tc > 0.0 && 0.5 / s.frequency_hz <= tc {
             return Err(err(
@@ -560,8 +623,11 @@ impl Config {
         let from_time = 2.0 * s.frequency_hz * span;
         let from_phase = s.phase_rad.abs() / std::f64::consts::PI;
         if from_time + from_phase > MAX_RAMPS {
-            let (field, value) =
-                if from_phase > from_time { ("sonotrode.phase_rad", s.phase_rad) } else { ("sonotrode.frequency_hz", s.frequency_hz) };
+            let (field, value) = if from_phase > from_time {
+                ("sonotrode.phase_rad", s.phase_rad)
+            } else {
+                ("sonotrode.frequency_hz", s.frequency_hz)
+            };
             return Err(err(
                 field,
                 value,
@@ -603,9 +669,13 @@ impl Config {
         // ν is proportional to the speed scale.
         let max_speed = e.speed_m_s * limit / nu;
         let why = if limit_tc <= limit_time {
-            format!("more often than once per contact time collapse.tc_s = {tc} s, so that collisions could not be binary and instantaneous")
+            format!(
+                "more often than once per contact time collapse.tc_s = {tc} s, so that collisions could not be binary and instantaneous"
+            )
         } else {
-            format!("too often for f64 time stamps to tell its collisions apart over a run of {span} s")
+            format!(
+                "too often for f64 time stamps to tell its collisions apart over a run of {span} s"
+            )
         };
         Err(err(
             field,
@@ -625,6 +695,9 @@ use crate::estimate::SpeedFrom;
 pub const MIN_LENGTH_M: f64 = 1e-100;
 /// Longest length the arithmetic carries, m.
 pub const MAX_LENGTH_M: f64 = 1e100;
+/// Lowest sonotrode frequency accepted, Hz: a period of at most 1e100 s keeps every ramp
+/// start up to the predictor's horizon (ramp 2^50) finite.
+pub const MIN_FREQUENCY_HZ: f64 = 1e-100;
 /// Densest shot material accepted, kg/m³.
 pub const MAX_DENSITY_KG_M3: f64 = 1e5;
 /// Most spheres one simulation holds.

@@ -24,8 +24,12 @@ pub enum EventKind {
 
 impl EventKind {
     /// All kinds, in code order.
-    pub const ALL: [EventKind; 4] =
-        [EventKind::Pair, EventKind::SideWall, EventKind::Cover, EventKind::Sonotrode];
+    pub const ALL: [EventKind; 4] = [
+        EventKind::Pair,
+        EventKind::SideWall,
+        EventKind::Cover,
+        EventKind::Sonotrode,
+    ];
 
     /// The snake_case name used in summaries and recordings.
     pub fn name(self) -> &'static str {

@@ -68,7 +68,11 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
         Domain::Chamber { radius_m, height_m } => {
             let sites = chamber_sites(radius_m, height_m, sigma, cfg.sonotrode.amplitude_m);
             if sites.len() < n {
-                return Err(format!("only {} lattice sites for {} spheres", sites.len(), n));
+                return Err(format!(
+                    "only {} lattice sites for {} spheres",
+                    sites.len(),
+                    n
+                ));
             }
             let jitter = 0.5 * (SPACING - 1.0) * sigma * 0.999;
             let mut picked: Vec<usize> = sample(&mut rng, sites.len(), n).into_vec();
@@ -94,7 +98,12 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
                     "an fcc lattice of {cells}³ cells does not hold {n} spheres at packing fraction {packing_fraction}"
                 ));
             }
-            let basis = [[0.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
+            let basis = [
+                [0.0, 0.0, 0.0],
+                [0.5, 0.5, 0.0],
+                [0.5, 0.0, 0.5],
+                [0.0, 0.5, 0.5],
+            ];
             let mut sites = Vec::with_capacity(4 * cells.pow(3));
             for i in 0..cells {
                 for j in 0..cells {
@@ -117,7 +126,11 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
     let scale = cfg.initial.rms_speed_m_s / 3f64.sqrt();
     let mut velocities: Vec<[f64; 3]> = (0..n)
         .map(|_| {
-            let g: [f64; 3] = [rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal)];
+            let g: [f64; 3] = [
+                rng.sample(StandardNormal),
+                rng.sample(StandardNormal),
+                rng.sample(StandardNormal),
+            ];
             g.map(|x: f64| x * scale)
         })
         .collect();
@@ -136,7 +149,11 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
                 sum_sq += v[a] * v[a];
             }
         }
-        let f = if sum_sq > 0.0 { cfg.initial.rms_speed_m_s * (n as f64 / sum_sq).sqrt() } else { 0.0 };
+        let f = if sum_sq > 0.0 {
+            cfg.initial.rms_speed_m_s * (n as f64 / sum_sq).sqrt()
+        } else {
+            0.0
+        };
         for v in &mut velocities {
             *v = v.map(|x| x * f);
         }

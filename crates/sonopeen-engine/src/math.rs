@@ -17,7 +17,11 @@
 #[inline(always)]
 pub fn free_flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64) -> ([f64; 3], [f64; 3]) {
     (
-        [r[0] + v[0] * dt, r[1] + v[1] * dt, r[2] + (v[2] - 0.5 * g * dt) * dt],
+        [
+            r[0] + v[0] * dt,
+            r[1] + v[1] * dt,
+            r[2] + (v[2] - 0.5 * g * dt) * dt,
+        ],
         [v[0], v[1], v[2] - g * dt],
     )
 }
@@ -46,7 +50,13 @@ pub fn slide_flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64, rw: f64) -> ([f64
 /// A sphere's flight: [`slide_flight`] on the wall of radius `slide` if it slides there,
 /// [`free_flight`] otherwise.
 #[inline(always)]
-pub fn flight(r: [f64; 3], v: [f64; 3], g: f64, dt: f64, slide: Option<f64>) -> ([f64; 3], [f64; 3]) {
+pub fn flight(
+    r: [f64; 3],
+    v: [f64; 3],
+    g: f64,
+    dt: f64,
+    slide: Option<f64>,
+) -> ([f64; 3], [f64; 3]) {
     match slide {
         None => free_flight(r, v, g, dt),
         Some(rw) => slide_flight(r, v, g, dt, rw),

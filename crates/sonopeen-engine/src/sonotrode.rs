@@ -47,7 +47,10 @@ impl Vertical {
     #[inline(always)]
     fn at(&self, t: f64) -> (f64, f64) {
         let dt = t - self.t0;
-        (self.z + (self.vz - 0.5 * self.g * dt) * dt, self.vz - self.g * dt)
+        (
+            self.z + (self.vz - 0.5 * self.g * dt) * dt,
+            self.vz - self.g * dt,
+        )
     }
 }
 
@@ -116,7 +119,10 @@ impl Plate {
             }
             Waveform::Sine => {
                 let th = self.omega * t + self.phase_cycles * std::f64::consts::TAU;
-                (-self.amplitude * th.cos(), self.amplitude * self.omega * th.sin())
+                (
+                    -self.amplitude * th.cos(),
+                    self.amplitude * self.omega * th.sin(),
+                )
             }
         }
     }
@@ -146,6 +152,7 @@ impl Plate {
             return f64::INFINITY;
         }
         let mut k = self.ramp_index(t);
+        let mut walked = 0;
         for _ in 0..MAX_RAMPS {
             let (z, vz) = p.at(t);
             if z > top {
@@ -161,8 +168,14 @@ impl Plate {
                 k = self.ramp_index(t);
             }
             // Inside the band: walk ramps until contact or until the sphere leaves upward.
+            // A validated plate has finite ramp starts up to the horizon; the bound on the
+            // walk and the finiteness test keep an inconsistent one from looping forever.
             loop {
                 let t_end = self.ramp_start(k + 1);
+                walked += 1;
+                if !(t_end < self.horizon) || walked > MAX_RAMPS {
+                    return f64::INFINITY;
+                }
                 let t_lo = t.max(self.ramp_start(k));
                 if let Some(hit) = self.contact_on_ramp(p, half_sigma, k, t_lo, t_end) {
                     return hit;
@@ -178,7 +191,14 @@ impl Plate {
     }
 
     /// First contact on ramp k within [t_lo, t_end), if any.
-    fn contact_on_ramp(&self, p: &Vertical, half_sigma: f64, k: i64, t_lo: f64, t_end: f64) -> Option<f64> {
+    fn contact_on_ramp(
+        &self,
+        p: &Vertical,
+        half_sigma: f64,
+        k: i64,
+        t_lo: f64,
+        t_end: f64,
+    ) -> Option<f64> {
         match self.waveform {
             Waveform::Triangle => {
                 let (z, vz) = p.at(t_lo);
@@ -279,7 +299,12 @@ mod tests {
     use super::*;
 
     fn plate(w: Waveform) -> Plate {
-        Plate::new(&Sonotrode { amplitude_m: 25e-6, frequency_hz: 20e3, phase_rad: 0.3, waveform: w })
+        Plate::new(&Sonotrode {
+            amplitude_m: 25e-6,
+            frequency_hz: 20e3,
+            phase_rad: 0.3,
+            waveform: w,
+        })
     }
 
     #[test]
@@ -305,12 +330,21 @@ mod tests {
     fn falling_sphere_meets_both_waveforms_where_the_plate_is() {
         for w in [Waveform::Triangle, Waveform::Sine] {
             let p = plate(w);
-            let v = Vertical { z: 0.01, vz: 0.0, t0: 0.0, g: 9.81 };
+            let v = Vertical {
+                z: 0.01,
+                vz: 0.0,
+                t0: 0.0,
+                g: 9.81,
+            };
             let t = p.next_contact(&v, 0.0015, 0.0);
             assert!(t.is_finite());
             let (z, vz) = v.at(t);
             let (s, vs) = p.motion(t);
-            assert!((z - 0.0015 - s).abs() < 1e-15, "{w:?}: gap {}", z - 0.0015 - s);
+            assert!(
+                (z - 0.0015 - s).abs() < 1e-15,
+                "{w:?}: gap {}",
+                z - 0.0015 - s
+            );
             assert!(vz - vs < 0.0, "approaching");
             // Lower bound: it cannot touch before reaching the top of the band.
             let t_top = ((0.01 - 0.0015 - 25e-6) * 2.0 / 9.81f64).sqrt();
