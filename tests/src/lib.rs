@@ -24,6 +24,7 @@ pub fn chamber(n: u32, radius_m: f64, height_m: f64, g: f64) -> Config {
         collapse: Collapse { tc_s: 0.0 },
         initial: Initial { rms_speed_m_s: 1.0 },
         run: Run { seed: 7, duration_s: 1.0, warmup_s: 0.0 },
+        parts: vec![],
     }
 }
 
@@ -46,4 +47,67 @@ pub fn kolafa_z(eta: f64) -> f64 {
 /// Carnahan–Starling: Z = (1 + η + η² − η³) / (1 − η)³.
 pub fn carnahan_starling_z(eta: f64) -> f64 {
     (1.0 + eta + eta * eta - eta.powi(3)) / (1.0 - eta).powi(3)
+}
+
+/// Meshes for the parts tests, built from their definition (no files).
+pub mod meshes {
+    use sonopeen_geometry::TriMesh;
+
+    /// The axis-aligned box [lo, hi], closed, normals outwards.
+    pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> TriMesh {
+        let v = (0..8)
+            .map(|k| [if k & 1 == 0 { lo[0] } else { hi[0] }, if k & 2 == 0 { lo[1] } else { hi[1] }, if k & 4 == 0 { lo[2] } else { hi[2] }])
+            .collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        TriMesh::new(v, t).expect("a box is a valid mesh")
+    }
+
+    /// A square plate of side `side` (two triangles, open) centred at `centre`, tilted by
+    /// `tilt` radians about the x axis: its normal is (0, −sin θ, cos θ).
+    pub fn tilted_square(centre: [f64; 3], side: f64, tilt: f64) -> TriMesh {
+        let (s, c) = tilt.sin_cos();
+        let h = 0.5 * side;
+        let at = |x: f64, y: f64| [centre[0] + x, centre[1] + y * c, centre[2] + y * s];
+        TriMesh::new(vec![at(-h, -h), at(h, -h), at(h, h), at(-h, h)], vec![[0, 1, 2], [0, 2, 3]]).expect("a square is a valid mesh")
+    }
+
+    /// A closed geodesic sphere of radius `radius` about `centre`: an icosahedron whose
+    /// faces are split `levels` times, the vertices pushed onto the sphere.
+    pub fn icosphere(centre: [f64; 3], radius: f64, levels: u32) -> TriMesh {
+        let p = (1.0 + 5f64.sqrt()) / 2.0;
+        let mut v: Vec<[f64; 3]> = vec![
+            [-1.0, p, 0.0], [1.0, p, 0.0], [-1.0, -p, 0.0], [1.0, -p, 0.0],
+            [0.0, -1.0, p], [0.0, 1.0, p], [0.0, -1.0, -p], [0.0, 1.0, -p],
+            [p, 0.0, -1.0], [p, 0.0, 1.0], [-p, 0.0, -1.0], [-p, 0.0, 1.0],
+        ];
+        let mut t: Vec<[u32; 3]> = vec![
+            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+            [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        ];
+        for _ in 0..levels {
+            let mut mid = std::collections::HashMap::new();
+            let mut split = |a: u32, b: u32, v: &mut Vec<[f64; 3]>| {
+                *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                    let (x, y) = (v[a as usize], v[b as usize]);
+                    v.push([(x[0] + y[0]) / 2.0, (x[1] + y[1]) / 2.0, (x[2] + y[2]) / 2.0]);
+                    (v.len() - 1) as u32
+                })
+            };
+            let mut next = Vec::with_capacity(4 * t.len());
+            for &[a, b, c] in &t {
+                let (ab, bc, ca) = (split(a, b, &mut v), split(b, c, &mut v), split(c, a, &mut v));
+                next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+            }
+            t = next;
+        }
+        let v = v
+            .into_iter()
+            .map(|x| {
+                let n = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+                [centre[0] + radius * x[0] / n, centre[1] + radius * x[1] / n, centre[2] + radius * x[2] / n]
+            })
+            .collect();
+        TriMesh::new(v, t).expect("an icosphere is a valid mesh")
+    }
 }

@@ -51,6 +51,7 @@ pub fn wall_name(kind: EventKind) -> &'static str {
         EventKind::Sonotrode => "sonotrode",
         EventKind::SideWall => "side",
         EventKind::Pair => "pair",
+        EventKind::Part => "part",
     }
 }
 

@@ -35,6 +35,10 @@ pub struct Config {
     pub initial: Initial,
     /// Seed, duration and warm-up.
     pub run: Run,
+    /// Static parts in the chamber, as placed triangle meshes. Reading and placing a mesh
+    /// file is the configuration crate's job; the engine takes the triangles.
+    #[serde(skip)]
+    pub parts: Vec<crate::parts::Part>,
 }
 
 /// The simulation domain.
@@ -324,6 +328,12 @@ pub fn shown(x: f64) -> String {
     }
 }
 
+impl Shown for &str {
+    fn shown(&self) -> String {
+        format!("{self:?}")
+    }
+}
+
 impl Shown for u32 {
     fn shown(&self) -> String {
         self.to_string()
@@ -441,8 +451,8 @@ impl Config {
                     ));
                 }
                 self.validate_grid()?;
-                let capacity =
-                    crate::init::chamber_capacity(radius_m, height_m, sigma, s.amplitude_m);
+                self.validate_parts(radius_m, height_m)?;
+                let capacity = crate::init::chamber_capacity(self);
                 if self.shot.count as usize > capacity {
                     return Err(err(
                         "shot.count",
@@ -455,6 +465,9 @@ impl Config {
                 }
             }
             Domain::PeriodicBox { packing_fraction } => {
+                if !self.parts.is_empty() {
+                    return Err(err("parts", self.parts.len() as u32, "parts need domain.kind = \"chamber\""));
+                }
                 // Random close packing is 0.64; the fcc start allows up to 0.74 but a fluid
                 // is only meaningful below freezing (0.494). Allow up to 0.6 for metastable runs.
                 if !(packing_fraction > 0.0 && packing_fraction <= 0.6) {
@@ -637,6 +650,67 @@ impl Config {
                     from_time + from_phase
                 ),
             ));
+        }
+        Ok(())
+    }
+
+    /// Each part: a unique name, a valid restitution law, and a mesh that fits in the
+    /// chamber above the band the sonotrode sweeps (z > A), so that the plate never meets it.
+    fn validate_parts(&self, radius_m: f64, height_m: f64) -> Result<(), ConfigError> {
+        let amplitude = self.sonotrode.amplitude_m;
+        for (k, part) in self.parts.iter().enumerate() {
+            let field = format!("parts[{k}]");
+            if part.name.trim().is_empty() {
+                return Err(err(&format!("{field}.name"), part.name.as_str(), "a name is required"));
+            }
+            if self.parts[..k].iter().any(|p| p.name == part.name) {
+                return Err(err(&format!("{field}.name"), part.name.as_str(), "each part needs its own name"));
+            }
+            part.restitution.validate(&format!("{field}.restitution"))?;
+            let mesh = &part.mesh;
+            if mesh.triangles.is_empty() {
+                return Err(err(&format!("{field}.mesh"), part.name.as_str(), "the part has no triangles"));
+            }
+            let (lo, hi) = mesh.aabb();
+            let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
+            if size[0].max(size[1]) > 2.0 * radius_m || size[2] > height_m {
+                return Err(err(
+                    &format!("{field}.mesh"),
+                    part.name.as_str(),
+                    format!(
+                        "the part is {} × {} × {} m, larger than the chamber ({} m across, {} m high): is its unit right?",
+                        shown(size[0]),
+                        shown(size[1]),
+                        shown(size[2]),
+                        shown(2.0 * radius_m),
+                        shown(height_m)
+                    ),
+                ));
+            }
+            let slack = 1e-9 * radius_m.max(height_m);
+            for (v, p) in mesh.vertices.iter().enumerate() {
+                let rho = (p[0] * p[0] + p[1] * p[1]).sqrt();
+                let out = if rho > radius_m + slack {
+                    Some(format!("at radius {} m, outside the side wall (R = {} m)", shown(rho), shown(radius_m)))
+                } else if p[2] > height_m + slack {
+                    Some(format!("at z = {} m, above the cover (H = {} m)", shown(p[2]), shown(height_m)))
+                } else if p[2] <= amplitude {
+                    Some(format!(
+                        "at z = {} m, inside the band the sonotrode sweeps (z ≤ A = {} m): parts must stay above it",
+                        shown(p[2]),
+                        shown(amplitude)
+                    ))
+                } else {
+                    None
+                };
+                if let Some(why) = out {
+                    return Err(err(
+                        &format!("{field}.mesh"),
+                        part.name.as_str(),
+                        format!("the part sticks out of the chamber: vertex {v} ({}, {}, {}) m is {why}", shown(p[0]), shown(p[1]), shown(p[2])),
+                    ));
+                }
+            }
         }
         Ok(())
     }

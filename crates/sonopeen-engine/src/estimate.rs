@@ -178,6 +178,7 @@ mod tests {
             collapse: Collapse { tc_s: 0.0 },
             initial: Initial { rms_speed_m_s: 1.0 },
             run: Run { seed: 7, duration_s: 1.0, warmup_s: 0.0 },
+            parts: vec![],
         }
     }
 

@@ -20,10 +20,12 @@ pub enum EventKind {
     Cover = 2,
     /// The sonotrode (eq 2).
     Sonotrode = 3,
+    /// A static part's triangle mesh (eq (1) with the contact normal).
+    Part = 4,
 }
 
 impl EventKind {
-    /// All kinds, in code order.
+    /// The chamber's kinds, in code order (parts come with their own list).
     pub const ALL: [EventKind; 4] = [
         EventKind::Pair,
         EventKind::SideWall,
@@ -38,6 +40,7 @@ impl EventKind {
             EventKind::SideWall => "side_wall",
             EventKind::Cover => "cover",
             EventKind::Sonotrode => "sonotrode",
+            EventKind::Part => "part",
         }
     }
 }
@@ -85,6 +88,13 @@ pub struct Collision {
     pub sliding: [bool; 2],
     /// Sonotrode velocity at the impact, m/s (zero for other kinds).
     pub wall_velocity: f64,
+    /// For a part impact, the part's index in the configuration's list and the triangle
+    /// hit (`u32::MAX` for other kinds).
+    pub part: u32,
+    pub triangle: u32,
+    /// For a part impact, the unit contact normal from the sphere's centre into the part
+    /// (zero for other kinds).
+    pub normal: [f64; 3],
 }
 
 impl Collision {
@@ -104,6 +114,7 @@ impl Collision {
             }
             EventKind::Cover => self.v_i_before[2],
             EventKind::Sonotrode => self.wall_velocity - self.v_i_before[2],
+            EventKind::Part => crate::math::dot(self.v_i_before, self.normal),
         }
     }
 }

@@ -45,9 +45,40 @@ fn chamber_sites(radius: f64, height: f64, sigma: f64, amplitude: f64) -> Vec<[f
     sites
 }
 
-/// How many spheres the chamber's placement lattice holds.
-pub fn chamber_capacity(radius: f64, height: f64, sigma: f64, amplitude: f64) -> usize {
-    chamber_sites(radius, height, sigma, amplitude).len()
+/// The chamber's placement sites clear of the parts: a site is dropped if its jittered
+/// sphere could reach a part's triangle, or if it lies inside a closed part (winding
+/// number above ½).
+fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
+    let Domain::Chamber { radius_m, height_m } = cfg.domain else { return Vec::new() };
+    let sigma = cfg.shot.diameter_m;
+    let mut sites = chamber_sites(radius_m, height_m, sigma, cfg.sonotrode.amplitude_m);
+    if cfg.parts.is_empty() {
+        return sites;
+    }
+    let jitter = 0.5 * (SPACING - 1.0) * sigma;
+    let margin = 0.5 * sigma + jitter * 3f64.sqrt() + 1e-9 * sigma;
+    for part in &cfg.parts {
+        let mesh = &part.mesh;
+        let closed = mesh.check_closed().is_ok();
+        let (lo, hi) = mesh.aabb();
+        sites.retain(|&p| {
+            let near_box = (0..3).all(|a| p[a] >= lo[a] - margin && p[a] <= hi[a] + margin);
+            if !near_box {
+                return true;
+            }
+            let clear = (0..mesh.triangles.len()).all(|k| {
+                let q = mesh.triangle(k).closest_point(p);
+                crate::math::dot(crate::math::sub(p, q), crate::math::sub(p, q)) > margin * margin
+            });
+            clear && !(closed && mesh.winding_number(p).abs() > 0.5)
+        });
+    }
+    sites
+}
+
+/// How many spheres the chamber's placement lattice holds, clear of the parts.
+pub fn chamber_capacity(cfg: &Config) -> usize {
+    usable_sites(cfg).len()
 }
 
 /// Side L of the periodic box holding N spheres at packing fraction φ:
@@ -65,8 +96,8 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
     let n = cfg.shot.count as usize;
     let sigma = cfg.shot.diameter_m;
     let positions = match cfg.domain {
-        Domain::Chamber { radius_m, height_m } => {
-            let sites = chamber_sites(radius_m, height_m, sigma, cfg.sonotrode.amplitude_m);
+        Domain::Chamber { .. } => {
+            let sites = usable_sites(cfg);
             if sites.len() < n {
                 return Err(format!(
                     "only {} lattice sites for {} spheres",

@@ -16,6 +16,8 @@
 //! - [`config`]: the parameters, as plain serde structs with validation;
 //! - [`estimate`]: what a configuration will cost, by kinetic theory, before it runs;
 //! - [`math`] and [`sonotrode`]: geometry and root finding, in small pure functions;
+//! - [`parts`]: static parts as triangle meshes, with the times of impact of
+//!   `sonopeen-geometry`, indexed in the neighbour grid;
 //! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
 //! - [`sim`]: the engine itself, [`Simulation`];
 //! - [`event`]: what it reports, one [`Collision`] per event, to an [`EventSink`].
@@ -35,6 +37,7 @@
 //!     collapse: Collapse::default(),
 //!     initial: Initial::default(),
 //!     run: Run { seed: 1, duration_s: 0.01, warmup_s: 0.0 },
+//!     parts: vec![],
 //! };
 //! let mut sim = Simulation::new(&config).unwrap();
 //! let mut impacts = 0;
@@ -51,10 +54,12 @@ pub mod estimate;
 pub mod event;
 pub mod init;
 pub mod math;
+pub mod parts;
 pub mod sim;
 pub mod sonotrode;
 
 pub use config::{Config, ConfigError};
+pub use parts::Part;
 pub use estimate::Estimate;
 pub use event::{Collision, EventKind, EventSink, State};
 pub use sim::{Counters, EngineError, LazyState, Simulation};

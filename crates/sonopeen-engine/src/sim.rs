@@ -23,6 +23,12 @@
 //! tangential relative velocity (the minimal model of §2.2). The TC model (Luding &
 //! McNamara 1998) makes a collision elastic when either partner collided less than t_c ago.
 //!
+//! ## Parts
+//! Static triangle meshes ([`crate::parts`]): a sphere tests the faces, edges and vertices
+//! listed in its own cell, each solved exactly from its time stamp up to its cell exit
+//! (`part_time`), and those of every cell it enters. The wall rule acts along the normal to
+//! the closest point of the triangle.
+//!
 //! ## Sliding on the side wall
 //! A sphere leaving the side wall so slowly that its next hit on the curved wall would come
 //! within t_c is captured: it slides on the wall ([`crate::math::slide_flight`]), the limit of
@@ -37,6 +43,8 @@ use crate::config::{Config, ConfigError, Domain, Surface};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
 use crate::math::{dot, first_entry, flight, free_flight, sub};
+use crate::parts::Features;
+use sonopeen_geometry::Parabola;
 use crate::sonotrode::{Plate, Vertical};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -49,6 +57,8 @@ const NO_PARTNER: u32 = u32::MAX;
 /// Partner code of a re-prediction: a search near a sliding sphere that ran out of
 /// iterations before its window ended resumes from there.
 const RECHECK: u32 = u32::MAX - 4;
+/// Partner code of a part's feature; the slot's `partner_count` holds the feature's index.
+const PART: u32 = u32::MAX - 5;
 
 /// Iterations of the sliding-pair search before it defers to a re-check.
 const SLIDE_SEARCH_ITERATIONS: u32 = 400;
@@ -84,6 +94,9 @@ pub struct Counters {
     pub stale: u64,
     /// Predicted contacts found not approaching when processed (round-off; no impulse).
     pub grazing: u64,
+    /// Collisions with the parts' meshes (all parts).
+    #[serde(default)]
+    pub part_collisions: u64,
     /// Spheres captured by the side wall: from then on they slide on it (the limit of the
     /// inelastic collapse on the curved wall), until a collision knocks them off.
     pub captures: u64,
@@ -99,12 +112,15 @@ pub struct Counters {
 impl Counters {
     /// All collisions.
     pub fn total(&self) -> u64 {
-        self.collisions.iter().sum()
+        self.collisions.iter().sum::<u64>() + self.part_collisions
     }
 
     /// Collisions of one kind.
     pub fn of(&self, kind: EventKind) -> u64 {
-        self.collisions[kind as usize]
+        match kind {
+            EventKind::Part => self.part_collisions,
+            _ => self.collisions[kind as usize],
+        }
     }
 }
 
@@ -169,6 +185,8 @@ struct Impact {
     vj0: [f64; 3],
     delta_v: [f64; 3],
     wall_velocity: f64,
+    /// Part, triangle and contact normal of a part impact.
+    part: Option<(u32, u32, [f64; 3])>,
 }
 
 /// The wall rule, eqs (1)–(3) with tangential restitution: with n̂ the wall's normal
@@ -202,6 +220,10 @@ pub struct Simulation {
     plate: Plate,
     /// Surfaces in [`EventKind`] order.
     surfaces: [Surface; 4],
+    /// The parts' faces, edges and vertices, listed per cell.
+    features: Features,
+    /// Each part's restitution law.
+    part_surfaces: Vec<Surface>,
     p: Vec<Sphere>,
     /// Whether each sphere slides on the side wall.
     sliding: Vec<bool>,
@@ -278,6 +300,8 @@ impl Simulation {
             walls,
             plate: Plate::new(&config.sonotrode),
             surfaces: [r.pair, r.side_wall, r.cover, r.sonotrode],
+            features: Features::default(),
+            part_surfaces: config.parts.iter().map(|p| p.restitution).collect(),
             p: Vec::with_capacity(n),
             sliding: states.iter().map(|s| s.sliding && rw > 0.0).collect(),
             n_sliding: states.iter().filter(|s| s.sliding && rw > 0.0).count(),
@@ -295,6 +319,9 @@ impl Simulation {
             stall: (f64::NAN, 0),
             search_from: f64::NEG_INFINITY,
         };
+        if !config.parts.is_empty() {
+            sim.features = Features::new(&config.parts, &sim.grid, sim.half_sigma);
+        }
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
             let slide = (s.sliding && rw > 0.0).then_some(rw);
@@ -432,6 +459,10 @@ impl Simulation {
                 worst = worst.max((si.r[2] - cover_z) / sigma);
                 let (s, _) = self.plate.motion(t);
                 worst = worst.max((s + self.half_sigma - si.r[2]) / sigma);
+            }
+            if !self.features.is_empty() {
+                let cell = self.grid.index(self.ucell[i]).expect("a sphere's cell is in the grid");
+                worst = worst.max((self.half_sigma - self.features.distance(si.r, Some(cell))) / sigma);
             }
             let c = self.ucell[i];
             for dz in -1..=1 {
@@ -694,6 +725,9 @@ impl Simulation {
         let mut best = (tw, w, 0u32);
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);
+        if !self.features.is_empty() {
+            self.part_time(i, &mut best, t_cross);
+        }
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
         s.partner = best.1;
@@ -784,6 +818,7 @@ impl Simulation {
             SIDE_WALL => self.collide_wall(i, t, EventKind::SideWall, sink),
             COVER => self.collide_wall(i, t, EventKind::Cover, sink),
             SONOTRODE => self.collide_wall(i, t, EventKind::Sonotrode, sink),
+            PART => self.collide_part(i, t, s.partner_count, sink),
             NO_PARTNER => unreachable!("an entry with no partner has an infinite time"),
             RECHECK => {
                 self.counters.rechecks += 1;
@@ -846,6 +881,10 @@ impl Simulation {
         // over the whole stencil.
         if self.n_sliding > 0 {
             self.scan_stencil(i, &mut best, t_cross, true);
+        }
+        // The parts' features listed in the cell just entered, up to its exit.
+        if !self.features.is_empty() {
+            self.part_time(i, &mut best, t_cross);
         }
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
@@ -1045,6 +1084,128 @@ impl Simulation {
         self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, true, sink);
     }
 
+    /// Folds into `best` sphere i's first contact with the parts' features listed in its
+    /// cell, before it leaves the cell at `t_cross`. A free flight is solved exactly per
+    /// feature ([`Features::time_of_impact`], from the sphere's time stamp, so the result is
+    /// a function of its lazy state alone); a sphere sliding on the side wall is advanced
+    /// conservatively ([`Simulation::sliding_part_time`]).
+    fn part_time(&self, i: usize, best: &mut (f64, u32, u32), t_cross: f64) {
+        if self.sliding[i] {
+            self.sliding_part_time(i, best, t_cross);
+            return;
+        }
+        let p = &self.p[i];
+        let flight = Parabola { r: p.r, v: p.v, g: self.g };
+        let t_max = t_cross - p.t;
+        // The box the centre sweeps from now to the cell exit: features whose grown boxes
+        // miss it cannot be touched in this cell.
+        let (lo, hi) = swept_box(&flight, (self.time - p.t).max(0.0), t_max);
+        for &f in self.features.in_cell(p.cell as usize) {
+            if !self.features.near(f, lo, hi) {
+                continue;
+            }
+            let tau = self.features.time_of_impact(f, &flight, self.half_sigma, t_max);
+            if p.t + tau < best.0 {
+                *best = (p.t + tau, PART, f);
+            }
+        }
+    }
+
+    /// First contact, before `t_end`, of a sphere sliding on the side wall with the faces
+    /// listed in its cell, by conservative advancement as in
+    /// [`Simulation::sliding_pair_time`]: with D the distance from the centre to the nearest
+    /// face, |D′| ≤ V (its speed bound over the window) and D″ ≤ |a| + V²/D ≤ ω² rw + g +
+    /// 2V²/σ while D ≥ σ/2, so the step s = (D′ + √(D′² + 2A gap))/A never passes a contact.
+    fn sliding_part_time(&self, i: usize, best: &mut (f64, u32, u32), t_end: f64) {
+        let p = &self.p[i];
+        let cell = p.cell as usize;
+        let faces = self.features.in_cell(cell);
+        if !faces.iter().any(|&f| self.features.is_face(f)) {
+            return;
+        }
+        let t_end = t_end.min(best.0);
+        let mut tau = p.t.max(self.search_from);
+        if tau >= t_end {
+            return;
+        }
+        let (_, v) = self.at(i, tau);
+        let horizontal = (v[0] * v[0] + v[1] * v[1]).sqrt();
+        let vz = v[2].abs().max((v[2] - self.g * (t_end - tau)).abs());
+        let speed = horizontal + vz;
+        let accel = horizontal * horizontal / self.rw + self.g + 2.0 * speed * speed / (2.0 * self.half_sigma);
+        let tol = SLIDE_CONTACT_TOLERANCE * 2.0 * self.half_sigma;
+        for _ in 0..SLIDE_SEARCH_ITERATIONS {
+            let (r, v) = self.at(i, tau);
+            // The nearest face and the rate at which the distance to it changes.
+            let mut near = (f64::INFINITY, 0u32, [0.0; 3]);
+            for &f in faces {
+                if self.features.is_face(f) {
+                    let d = sub(r, self.features.closest_point(f, r));
+                    let dist = dot(d, d).sqrt();
+                    if dist < near.0 {
+                        near = (dist, f, d);
+                    }
+                }
+            }
+            let (dist, f, d) = near;
+            let rate = dot(d, v) / dist;
+            let gap = dist - self.half_sigma;
+            if gap <= tol && rate < 0.0 {
+                *best = (tau, PART, f);
+                return;
+            }
+            let slack = gap.max(0.0) + tol;
+            let step = (rate + (rate * rate + 2.0 * accel * slack).sqrt()) / accel;
+            tau += step.max(f64::EPSILON * tau.abs());
+            if tau >= t_end {
+                return;
+            }
+        }
+        *best = (tau, RECHECK, 0);
+    }
+
+    /// A contact with a part's feature f: the wall rule (eq (1), with c_T) along the normal
+    /// from the centre to the closest point of the feature's triangle, with the part's own
+    /// restitution law. A sphere sliding on the side wall is knocked off it, and meets the
+    /// wall again at once if the impulse pushed it there.
+    fn collide_part<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, f: u32, sink: &mut S) {
+        self.advance(i, t);
+        let v0 = self.p[i].v;
+        let r = self.p[i].r;
+        let d = sub(self.features.closest_point(f, r), r);
+        let dist = dot(d, d).sqrt();
+        let sigma = 2.0 * self.half_sigma;
+        self.note_overlap((self.half_sigma - dist) / sigma);
+        let n = d.map(|x| x / dist);
+        let (part, triangle) = self.features.owner(f);
+        let vn = dot(v0, n);
+        let contact = Some((part, triangle, n));
+        if !(vn > 0.0) {
+            self.counters.grazing += 1;
+            let e = Impact {
+                kind: EventKind::Part, t, i, j: None, regularised: false, grazing: true, c: 1.0, vi0: v0, vj0: [0.0; 3],
+                delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
+            };
+            self.emit(e, true, sink);
+            return;
+        }
+        let regularised = self.regularise(t, i, None);
+        let surface = self.part_surfaces[part as usize];
+        let (c, ct) = if regularised { (1.0, 1.0) } else { (surface.normal(vn), surface.tangential()) };
+        self.p[i].v = wall_rule(v0, n, vn, c, ct);
+        let was_sliding = self.sliding[i];
+        self.set_sliding(i, false);
+        let e = Impact {
+            kind: EventKind::Part, t, i, j: None, regularised, grazing: false, c, vi0: v0, vj0: [0.0; 3],
+            delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
+        };
+        self.book(e, !was_sliding, sink);
+        if was_sliding {
+            self.wall_contact(i, t, sink);
+            self.predict(i);
+        }
+    }
+
     /// A predicted contact that turned out not to approach: no impulse, no counter moved
     /// (so no partner's prediction goes stale), but the advanced lazy states are reported
     /// so that a replay follows them exactly.
@@ -1062,7 +1223,7 @@ impl Simulation {
         sink: &mut S,
     ) {
         self.counters.grazing += 1;
-        let event = Impact { kind, t, i, j, regularised: false, grazing: true, c: 1.0, vi0, vj0, delta_v: [0.0; 3], wall_velocity };
+        let event = Impact { kind, t, i, j, regularised: false, grazing: true, c: 1.0, vi0, vj0, delta_v: [0.0; 3], wall_velocity, part: None };
         self.emit(event, predict, sink);
     }
 
@@ -1085,6 +1246,9 @@ impl Simulation {
             after_j,
             sliding: [self.sliding[e.i], e.j.is_some_and(|j| self.sliding[j])],
             wall_velocity: e.wall_velocity,
+            part: e.part.map_or(u32::MAX, |p| p.0),
+            triangle: e.part.map_or(u32::MAX, |p| p.1),
+            normal: e.part.map_or([0.0; 3], |p| p.2),
         });
         if predict {
             self.predict(e.i);
@@ -1118,14 +1282,44 @@ impl Simulation {
         predict: bool,
         sink: &mut S,
     ) {
-        self.counters.collisions[kind as usize] += 1;
-        self.counters.regularised += regularised as u64;
-        for k in std::iter::once(i).chain(j) {
-            self.p[k].count = self.p[k].count.wrapping_add(1);
-            self.last[k] = t;
+        let event = Impact { kind, t, i, j, regularised, grazing: false, c, vi0, vj0, delta_v, wall_velocity, part: None };
+        self.book(event, predict, sink);
+    }
+
+    /// Counters and TC clocks of a collision with an impulse, then [`Simulation::emit`].
+    fn book<S: EventSink + ?Sized>(&mut self, e: Impact, predict: bool, sink: &mut S) {
+        match e.kind {
+            EventKind::Part => self.counters.part_collisions += 1,
+            kind => self.counters.collisions[kind as usize] += 1,
         }
-        let event = Impact { kind, t, i, j, regularised, grazing: false, c, vi0, vj0, delta_v, wall_velocity };
-        self.emit(event, predict, sink);
+        self.counters.regularised += e.regularised as u64;
+        for k in std::iter::once(e.i).chain(e.j) {
+            self.p[k].count = self.p[k].count.wrapping_add(1);
+            self.last[k] = e.t;
+        }
+        self.emit(e, predict, sink);
     }
 }
 
+/// The box a centre on `flight` sweeps over τ ∈ [from, to]: x and y are linear in τ, z a
+/// parabola with its apex at τ = v_z / g.
+#[inline]
+fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f64; 3]) {
+    let to = to.max(from);
+    let (a, _) = flight.at(from);
+    let (b, _) = flight.at(if to.is_finite() { to } else { from });
+    let mut lo = [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])];
+    let mut hi = [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
+    if !to.is_finite() {
+        return ([f64::NEG_INFINITY; 3], [f64::INFINITY; 3]);
+    }
+    if flight.g > 0.0 {
+        let apex = flight.v[2] / flight.g;
+        if apex > from && apex < to {
+            hi[2] = hi[2].max(flight.at(apex).0[2]);
+        }
+    }
+    lo = lo.map(|x| x - 1e-12 * x.abs());
+    hi = hi.map(|x| x + 1e-12 * x.abs());
+    (lo, hi)
+}

@@ -166,6 +166,7 @@ impl From<CountersRecord> for Counters {
     fn from(c: CountersRecord) -> Self {
         Counters {
             collisions: c.collisions,
+            part_collisions: 0,
             regularised: c.regularised,
             crossings: 0,
             stale: 0,

@@ -912,7 +912,8 @@ impl ReplayEvent {
             Some(EventKind::SideWall) => (v[0] * r[0] + v[1] * r[1]) / (r[0] * r[0] + r[1] * r[1]).sqrt(),
             Some(EventKind::Cover) => v[2],
             Some(EventKind::Sonotrode) => self.wall_velocity - v[2],
-            None => f64::NAN,
+            // Format 1 has no parts.
+            Some(EventKind::Part) | None => f64::NAN,
         }
     }
 }

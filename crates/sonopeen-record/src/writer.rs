@@ -60,6 +60,11 @@ pub enum WriteError {
     Mcap { path: PathBuf, reason: mcap::McapError },
     #[error("invalid recorder option `{field}` = {value}: {allowed}")]
     Option { field: &'static str, value: String, allowed: String },
+    #[error(
+        "cannot record {path}: the configuration has {parts} part(s), and recording format {FORMAT_VERSION} has no \
+         place for a part's mesh or its impacts; run it through the engine's library with a sink of your own"
+    )]
+    Parts { path: PathBuf, parts: usize },
 }
 
 /// Simulated time in integer nanoseconds, MCAP's clock.
@@ -108,6 +113,9 @@ impl Recorder {
     /// Creates `path` (replacing any file there) and writes the header, the channel
     /// schemas and the configuration.
     pub fn create(path: &Path, config: &Config, options: &RecorderOptions) -> Result<Recorder, WriteError> {
+        if !config.parts.is_empty() {
+            return Err(WriteError::Parts { path: path.to_path_buf(), parts: config.parts.len() });
+        }
         let span = config.run.warmup_s + config.run.duration_s;
         for (field, value) in [("keyframe_interval_s", options.keyframe_interval_s), ("stats_interval_s", options.stats_interval_s)] {
             if !(value.is_finite() && value > 0.0) {
