@@ -1,6 +1,8 @@
-"""Reads a sonopeen recording with the official `mcap` Python package and numpy, decoding
-the records from the layouts documented in crates/sonopeen-record/FORMAT.md and nothing
-else, and checks the result against `sonopeen info --json`.
+"""Reads a sonopeen recording (format 2) with the official `mcap` Python package and numpy,
+decoding the records from the layouts documented in crates/sonopeen-record/FORMAT.md and
+nothing else, and checks the result against `sonopeen info --json`. With parts, it also
+decodes each part's mesh attachment and checks every part impact against its triangle: the
+centre lies σ/2 from the triangle's closest point.
 
     python3 tests/interop/read_recording.py RUN.mcap INFO.json
 """
@@ -13,55 +15,153 @@ from mcap.reader import make_reader
 
 COLLISION = np.dtype([("time_s", "<f8"), ("i", "<u4"), ("j", "<u4"), ("kind", "u1"), ("flags", "u1"), ("v", "<f8", 3)])
 SPHERE = np.dtype([("r", "<f8", 3), ("v", "<f8", 3), ("t", "<f8"), ("last_collision", "<f8"), ("flags", "<u8")])
-COUNTERS = np.dtype([("collisions", "<u8", 4), ("regularised", "<u8"), ("grazing", "<u8"),
+COUNTERS = np.dtype([("collisions", "<u8", 5), ("regularised", "<u8"), ("grazing", "<u8"),
                      ("pair_virial_m2_s", "<f8"), ("max_overlap_sigma", "<f8")])
-KINDS = ["pair", "side_wall", "cover", "sonotrode"]
+KINDS = ["pair", "side_wall", "cover", "sonotrode", "part"]
+
+
+def read_mesh(data):
+    """A mesh attachment: u64 n, n x f64[3] vertices, u64 m, m x u32[3] triangles."""
+    n = int(np.frombuffer(data[:8], "<u8")[0])
+    vertices = np.frombuffer(data[8:8 + 24 * n], "<f8").reshape(n, 3)
+    m = int(np.frombuffer(data[8 + 24 * n:16 + 24 * n], "<u8")[0])
+    triangles = np.frombuffer(data[16 + 24 * n:], "<u4").reshape(m, 3)
+    assert len(data) == 16 + 24 * n + 12 * m
+    return vertices, triangles
+
+
+def closest_point(p, a, b, c):
+    """Ericson's closest point of triangle abc to p (Real-Time Collision Detection, 5.1.5)."""
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = ab @ ap, ac @ ap
+    if d1 <= 0 and d2 <= 0:
+        return a
+    bp = p - b
+    d3, d4 = ab @ bp, ac @ bp
+    if d3 >= 0 and d4 <= d3:
+        return b
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0 and d1 >= 0 and d3 <= 0:
+        return a + ab * (d1 / (d1 - d3))
+    cp = p - c
+    d5, d6 = ab @ cp, ac @ cp
+    if d6 >= 0 and d5 <= d6:
+        return c
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0 and d2 >= 0 and d6 <= 0:
+        return a + ac * (d2 / (d2 - d6))
+    va = d3 * d6 - d5 * d4
+    if va <= 0 and d4 - d3 >= 0 and d5 - d6 >= 0:
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)))
+    denom = 1 / (va + vb + vc)
+    return a + ab * (vb * denom) + ac * (vc * denom)
+
+
+class Replay:
+    """Follows every sphere from the first keyframe by the flights of FORMAT.md (free, or round
+    the side wall's circle while sliding), as a reader without sonopeen would."""
+
+    def __init__(self, spheres, g, rw):
+        self.r = spheres["r"].copy()
+        self.v = spheres["v"].copy()
+        self.t = spheres["t"].copy()
+        self.sliding = (spheres["flags"] & 1) != 0
+        self.g, self.rw = g, rw
+
+    def at(self, i, t):
+        dt = t - self.t[i]
+        r, v = self.r[i].copy(), self.v[i].copy()
+        z = r[2] + (v[2] - 0.5 * self.g * dt) * dt
+        vz = v[2] - self.g * dt
+        if self.sliding[i]:
+            omega = (r[0] * v[1] - r[1] * v[0]) / self.rw**2
+            phi = np.arctan2(r[1], r[0]) + omega * dt
+            return (np.array([self.rw * np.cos(phi), self.rw * np.sin(phi), z]),
+                    np.array([-omega * self.rw * np.sin(phi), omega * self.rw * np.cos(phi), vz]))
+        return np.array([r[0] + v[0] * dt, r[1] + v[1] * dt, z]), np.array([v[0], v[1], vz])
+
+    def apply(self, e):
+        t, i, j, kind, flags = float(e["time_s"]), int(e["i"]), int(e["j"]), int(e["kind"]), int(e["flags"])
+        ri, vi = self.at(i, t)
+        if kind == 0:
+            rj, vj = self.at(j, t)
+            self.r[j], self.v[j], self.t[j], self.sliding[j] = rj, vj - e["v"], t, (flags & 8) != 0
+            vi = vi + e["v"]
+        else:
+            vi = e["v"]
+        self.r[i], self.v[i], self.t[i], self.sliding[i] = ri, vi, t, (flags & 4) != 0
+        return ri
 
 
 def main(path, info_path):
     info = json.load(open(info_path))
-    assert COLLISION.itemsize == 42 and SPHERE.itemsize == 72 and COUNTERS.itemsize == 64
-    by_kind = np.zeros(4, dtype=np.int64)
+    assert COLLISION.itemsize == 42 and SPHERE.itemsize == 72 and COUNTERS.itemsize == 72
+    by_kind = np.zeros(5, dtype=np.int64)
+    part_hits = []
     regularised = grazing = keyframes = stats = 0
     times = []
     last_keyframe = last_stats = None
     with open(path, "rb") as f:
         reader = make_reader(f)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        assert meta["sonopeen"]["format_version"] == "1", meta
+        assert meta["sonopeen"]["format_version"] == "2", meta
         config = tomllib.loads(meta["sonopeen"]["config_toml"])
         n = config["shot"]["count"]
+        g = config.get("gravity", {}).get("g_m_s2", 9.81)
+        sigma = config["shot"]["diameter_m"]
+        first_spheres = replay = None
+        worst_gap = 0.0
+        parts = config.get("parts", [])
+        meshes = {a.name: read_mesh(a.data) for a in reader.iter_attachments()}
+        meshes = [meshes[f"parts/{k}.mesh"] for k in range(len(parts))]
         for schema, channel, message in reader.iter_messages():
             data = message.data
             if channel.topic == "/collisions":
-                assert schema.name == "sonopeen.CollisionBlock.v1"
+                assert schema.name == "sonopeen.CollisionBlock.v2"
                 count = int(np.frombuffer(data[:8], "<u8")[0])
                 block = np.frombuffer(data[8:], dtype=COLLISION)
                 assert len(block) == count
+                if replay is None:
+                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma)
+                for e in block:
+                    r = replay.apply(e)
+                    if e["kind"] >= 4 and (e["flags"] & 2) == 0:
+                        vertices, triangles = meshes[e["kind"] - 4]
+                        a, b, c = vertices[triangles[e["j"]]]
+                        gap = np.linalg.norm(r - closest_point(r, a, b, c)) - 0.5 * sigma
+                        worst_gap = max(worst_gap, abs(gap))
                 real = (block["flags"] & 2) == 0
                 grazing += int((~real).sum())
-                by_kind += np.bincount(block["kind"][real], minlength=4)
+                by_kind += np.bincount(np.minimum(block["kind"][real], 4), minlength=5)
+                part_hits.append(block[real & (block["kind"] >= 4)])
                 regularised += int(((block["flags"] & 1) != 0)[real].sum())
                 times.append(block["time_s"][real])
                 assert message.log_time == round(block["time_s"][0] * 1e9)
             elif channel.topic == "/keyframes":
-                assert schema.name == "sonopeen.Keyframe.v1"
+                assert schema.name == "sonopeen.Keyframe.v2"
                 time_s = np.frombuffer(data[:8], "<f8")[0]
-                counters = np.frombuffer(data[8:72], dtype=COUNTERS)[0]
-                count = int(np.frombuffer(data[72:80], "<u8")[0])
+                counters = np.frombuffer(data[8:80], dtype=COUNTERS)[0]
+                count = int(np.frombuffer(data[80:88], "<u8")[0])
                 assert count == n
-                spheres = np.frombuffer(data[80:], dtype=SPHERE)
+                spheres = np.frombuffer(data[88:], dtype=SPHERE)
                 assert len(spheres) == n
                 last_keyframe = (time_s, counters, spheres)
+                if first_spheres is None:
+                    first_spheres = spheres
                 keyframes += 1
             elif channel.topic == "/stats":
-                assert schema.name == "sonopeen.RunStats.v1" and len(data) == 88
+                assert schema.name == "sonopeen.RunStats.v2" and len(data) == 96
                 last_stats = np.frombuffer(data[:24], "<f8"), np.frombuffer(data[24:], dtype=COUNTERS)[0]
                 stats += 1
     times = np.concatenate(times)
     assert np.all(np.diff(times) >= 0), "events in time order"
     for k, name in enumerate(KINDS):
-        assert by_kind[k] == info["by_kind"][name], (name, by_kind[k], info["by_kind"][name])
+        assert by_kind[k] == info["by_kind"].get(name, 0), (name, by_kind[k], info["by_kind"])
+    hits = np.concatenate(part_hits)
+    for k, part in enumerate(parts):
+        assert int((hits["kind"] == 4 + k).sum()) == info["by_part"][part["name"]]
+    # At each part impact the replayed centre lies σ/2 from the triangle named.
+    assert worst_gap < 1e-9 * sigma, worst_gap
     assert by_kind.sum() == info["collisions"]
     assert regularised == info["regularised"] and grazing == info["grazing"]
     assert keyframes == info["keyframes"] and stats == info["stats_messages"]
@@ -75,8 +175,6 @@ def main(path, info_path):
     # flight, free or sliding on the wall (flags bit 0); only v_z changes.
     (t_stats, ke_j, pe_j), _ = last_stats[0], last_stats[1]
     assert t_stats == t_key
-    g = config.get("gravity", {}).get("g_m_s2", 9.81)
-    sigma = config["shot"]["diameter_m"]
     mass = config["shot"]["density_kg_m3"] * np.pi * sigma**3 / 6
     dt = t_key - spheres["t"]
     v = spheres["v"].copy()
@@ -87,7 +185,7 @@ def main(path, info_path):
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
-          f"{stats} statistics; kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
+          f"{stats} statistics, {len(hits)} part impacts (worst gap {worst_gap:.1e} m); kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
 
 
 if __name__ == "__main__":

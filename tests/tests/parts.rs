@@ -12,13 +12,12 @@ use sonopeen_engine::event::FnSink;
 use sonopeen_engine::{Collision, EventKind, LazyState, Part, Simulation};
 use sonopeen_geometry::TriMesh;
 use sonopeen_tests::{chamber, meshes, ELASTIC};
-use std::sync::Arc;
 
 const G: f64 = 9.81;
 const RHO: f64 = 0.0015;
 
 fn part(name: &str, mesh: TriMesh) -> Part {
-    Part { name: name.into(), mesh: Arc::new(mesh), restitution: ELASTIC }
+    Part::from_placed(name, mesh, ELASTIC)
 }
 
 /// One sphere at rest at `r` in the elastic 35 mm × 40 mm chamber with `parts`; its first
@@ -101,7 +100,7 @@ fn an_elastic_gas_among_parts_conserves_energy_and_stays_out_of_them() {
     let config = gas();
     let mut sim = Simulation::new(&config).unwrap();
     let e0 = sim.kinetic_energy() + sim.potential_energy();
-    let ball = config.parts[0].mesh.clone();
+    let ball = config.parts[0].placed.clone();
     let mut part_hits = [0u64; 2];
     for _ in 0..10 {
         sim.run_until(sim.time() + 0.03, &mut FnSink(|e: &Collision| {
@@ -203,14 +202,4 @@ fn parts_that_do_not_fit_are_refused_by_name() {
     let mut config = sonopeen_tests::periodic_box(100, 0.1);
     config.parts = vec![part("a", meshes::cuboid([0.0, 0.0, 0.01], [0.005, 0.005, 0.02]))];
     assert!(Simulation::new(&config).err().unwrap().to_string().contains("chamber"));
-}
-
-#[test]
-fn parts_cannot_be_recorded_in_format_1() {
-    let config = gas();
-    let sim = Simulation::new(&config).unwrap();
-    let path = std::env::temp_dir().join(format!("sonopeen-parts-{}.mcap", std::process::id()));
-    let e = sonopeen_record::session::start_recording(&path, &sim, &Default::default()).err().expect("refused");
-    assert!(e.to_string().contains("2 part(s)"), "{e}");
-    assert!(!path.exists(), "no file is left behind");
 }

@@ -37,6 +37,16 @@ fn fold_bins(out: &DataFrame, n: usize, mut add: impl FnMut(usize, usize)) -> Re
     Ok(())
 }
 
+/// [`fold_bins`] with an unsigned index column as the bin (a triangle, say).
+pub(crate) fn fold_bins_by(out: &DataFrame, column: &str, n: usize, mut add: impl FnMut(usize, usize)) -> Result<(), AnalysisError> {
+    for (row, b) in out.column(column)?.u32()?.into_no_null_iter().enumerate() {
+        if (b as usize) < n {
+            add(b as usize, row);
+        }
+    }
+    Ok(())
+}
+
 /// The values of a float column of a chunk, in row order.
 fn values(out: &DataFrame, name: &str) -> Result<Vec<f64>, AnalysisError> {
     Ok(out.column(name)?.f64()?.into_no_null_iter().collect())
@@ -546,6 +556,8 @@ pub struct Analysis {
     pub sigma_m: f64,
     pub radius_m: f64,
     pub height_m: f64,
+    /// Impacts on each part, triangle by triangle (empty without parts).
+    pub parts: Vec<crate::parts::PartImpacts>,
 }
 
 /// How an analysis shares the work between threads.
@@ -581,6 +593,8 @@ struct Part {
     map: ImpactMap,
     z_profile: FieldGrid,
     rz_field: FieldGrid,
+    /// The parts' triangles.
+    parts: Vec<crate::parts::PartImpacts>,
 }
 
 /// What every part filters by.
@@ -608,6 +622,13 @@ impl Part {
         self.map.add(&cover, p.map_window)
     }
 
+    fn add_part_impacts(&mut self, df: &DataFrame) -> Result<(), AnalysisError> {
+        for part in &mut self.parts {
+            part.add(df)?;
+        }
+        Ok(())
+    }
+
     fn merge(&mut self, o: &Part) {
         self.impacts += o.impacts;
         self.covered = self.covered.max(o.covered);
@@ -619,6 +640,9 @@ impl Part {
         self.vz.merge(&o.vz);
         self.map.merge(&o.map);
         self.rz_field.merge(&o.rz_field);
+        for (a, b) in self.parts.iter_mut().zip(&o.parts) {
+            a.merge(b);
+        }
     }
 }
 
@@ -654,6 +678,9 @@ fn analyse_part(
             if rows.len() >= tables::CHUNK_ROWS {
                 part.add_impacts(&rows.take()?, plan)?;
             }
+            if rows.part_rows() >= tables::CHUNK_ROWS {
+                part.add_part_impacts(&rows.take_parts()?)?;
+            }
             continue;
         }
         if next == times.len() {
@@ -669,6 +696,9 @@ fn analyse_part(
     }
     if !rows.is_empty() {
         part.add_impacts(&rows.take()?, plan)?;
+    }
+    if rows.part_rows() > 0 {
+        part.add_part_impacts(&rows.take_parts()?)?;
     }
     part.impacts = rows.impacts();
     part.covered = covered.unwrap_or_else(|| replay.covered_until());
@@ -717,6 +747,12 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
         map: ImpactMap::new("cover", radius_m, 1e-3),
         z_profile: FieldGrid::new(rw, 1, z_lo, z_hi, nz),
         rz_field: FieldGrid::new(rw, nr, z_lo, z_hi, nz),
+        parts: cfg
+            .parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| crate::parts::PartImpacts::new(p, k as u32, w.duration(), options.vz_bin_m_s, options.angle_bin_deg))
+            .collect(),
     };
     let cover = Selection::wall("cover");
     let plan = Plan {
@@ -816,8 +852,14 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
         let covered = (whole.covered - w.from).max(0.0);
         whole.nr_cover.duration_s = covered;
         whole.nr_sonotrode.duration_s = covered;
+        for p in &mut whole.parts {
+            p.duration_s = covered;
+        }
     }
-    let Part { impacts, covered: _, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, mut z_profile, rz_field } = whole;
+    let Part { impacts, covered: _, mut nr_cover, mut nr_sonotrode, angle_all: mut a_all, angle_1: mut a_1, angle_2: mut a_2, mut vz, map, mut z_profile, rz_field, mut parts } = whole;
+    for p in &mut parts {
+        p.finish();
+    }
     // The z profile is the (r, z) grid summed over r: the same samples in the same z bins.
     z_profile.add_columns_of(&rz_field);
     for d in [&mut a_all, &mut a_1, &mut a_2, &mut vz] {
@@ -847,6 +889,7 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
         sigma_m: sigma,
         radius_m,
         height_m,
+        parts,
     })
 }
 
@@ -879,6 +922,9 @@ pub struct Headline {
     /// (r < 10 mm), m/s: up at the wall and down at the axis is the convection roll of Fig 8.
     pub vz_mean_near_wall_m_s: f64,
     pub vz_mean_near_axis_m_s: f64,
+    /// Each part's impacts (absent without parts).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<crate::parts::PartHeadline>,
 }
 
 impl Analysis {
@@ -942,6 +988,7 @@ impl Analysis {
             density_below_z0_per_mm3: nb,
             packing_above_z0: na * sphere_mm3,
             packing_below_z0: nb * sphere_mm3,
+            parts: self.parts.iter().map(|p| p.headline()).collect(),
         }
     }
 }

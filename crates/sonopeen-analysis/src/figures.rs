@@ -220,8 +220,12 @@ fn heat<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, grid: &F
         }
         chart.draw_series(segs.into_iter().map(|s| PathElement::new(s, WHITE.stroke_width(2)))).map_err(err)?;
     }
-    // Colour bar.
-    let mut cb = ChartBuilder::on(&bar).margin_top(60).margin_bottom(68).margin_right(10).y_label_area_size(70).build_cartesian_2d(0.0..1.0, lo..hi).map_err(err)?;
+    colour_bar(&bar, lo, hi, unit)
+}
+
+/// The colour bar of a map over [lo, hi].
+fn colour_bar<DB: DrawingBackend>(bar: &DrawingArea<DB, Shift>, lo: f64, hi: f64, unit: &str) -> Result<()> {
+    let mut cb = ChartBuilder::on(bar).margin_top(60).margin_bottom(68).margin_right(10).y_label_area_size(70).build_cartesian_2d(0.0..1.0, lo..hi).map_err(err)?;
     cb.configure_mesh().disable_mesh().disable_x_axis().y_desc(unit).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).draw().map_err(err)?;
     let steps = 100;
     cb.draw_series((0..steps).map(|k| {
@@ -231,6 +235,69 @@ fn heat<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, grid: &F
     }))
     .map_err(err)?;
     Ok(())
+}
+
+/// One orthographic view of a mesh: the axes (horizontal, vertical) of the picture plane
+/// and the direction the viewer looks along, with their names.
+#[derive(Clone, Copy)]
+pub struct View {
+    pub name: &'static str,
+    pub right: [f64; 3],
+    pub up: [f64; 3],
+    pub look: [f64; 3],
+    pub axes: (&'static str, &'static str),
+}
+
+/// The views of [`part_map`]: from the side (looking along +y) and from below (looking up
+/// along +z, x to the right).
+pub const PART_VIEWS: [View; 2] = [
+    View { name: "side, looking along +y", right: [1.0, 0.0, 0.0], up: [0.0, 0.0, 1.0], look: [0.0, 1.0, 0.0], axes: ("x (mm)", "z (mm)") },
+    View { name: "from below, looking up", right: [1.0, 0.0, 0.0], up: [0.0, -1.0, 0.0], look: [0.0, 0.0, 1.0], axes: ("x (mm)", "−y (mm)") },
+];
+
+fn part_views<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, mesh: &sonopeen_geometry::TriMesh, values: &[f64], unit: &str) -> Result<()> {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let (lo, hi) = range(values.iter().copied());
+    let (main, bar) = root.split_horizontally(SIZE.0 - 130);
+    let main = main.titled(title, ("sans-serif", 24)).map_err(err)?;
+    let panels = main.split_evenly((1, PART_VIEWS.len()));
+    for (panel, view) in panels.iter().zip(PART_VIEWS) {
+        // The faces that face the viewer, far ones first (the painter's algorithm).
+        let project = |p: [f64; 3]| (1e3 * dot(p, view.right), 1e3 * dot(p, view.up));
+        let mut faces: Vec<(f64, usize)> = (0..mesh.triangles.len())
+            .filter_map(|k| {
+                let t = mesh.triangle(k);
+                (dot(t.scaled_normal(), view.look) < 0.0).then(|| (dot([t.a[0] + t.b[0] + t.c[0], t.a[1] + t.b[1] + t.c[1], t.a[2] + t.b[2] + t.c[2]], view.look), k))
+            })
+            .collect();
+        faces.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let pts: Vec<(f64, f64)> = mesh.vertices.iter().map(|&v| project(v)).collect();
+        let (x0, x1) = range(pts.iter().map(|p| p.0));
+        let (y0, y1) = range(pts.iter().map(|p| p.1));
+        // Equal scales on both axes.
+        let half = 0.5 * (x1 - x0).max(y1 - y0) * 1.05;
+        let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let mut chart = ChartBuilder::on(panel)
+            .caption(view.name, ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(45)
+            .y_label_area_size(55)
+            .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
+            .map_err(err)?;
+        chart.configure_mesh().disable_mesh().x_desc(view.axes.0).y_desc(view.axes.1).label_style(("sans-serif", 14)).axis_desc_style(("sans-serif", 16)).draw().map_err(err)?;
+        chart
+            .draw_series(faces.iter().map(|&(_, k)| {
+                let t = mesh.triangles[k];
+                Polygon::new(t.iter().map(|&i| pts[i as usize]).collect::<Vec<_>>(), colour_of(values[k], lo, hi).filled())
+            }))
+            .map_err(err)?;
+    }
+    colour_bar(&bar, lo, hi, unit)
+}
+
+/// A per-triangle field on a part's mesh, coloured, in the orthographic [`PART_VIEWS`].
+pub fn part_map(stem: &Path, title: &str, mesh: &sonopeen_geometry::TriMesh, values: &[f64], unit: &str) -> Result<Vec<PathBuf>> {
+    both(stem, |r| part_views(r, title, mesh, values, unit), |r| part_views(r, title, mesh, values, unit))
 }
 
 /// A map in the (r, z) plane, optionally with arrows of a vector field (Fig 8).

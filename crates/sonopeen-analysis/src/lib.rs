@@ -23,6 +23,7 @@
 
 pub mod analyses;
 pub mod figures;
+pub mod parts;
 pub mod report;
 pub mod tables;
 

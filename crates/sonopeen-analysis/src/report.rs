@@ -138,6 +138,36 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
         &mut files,
         "snapshot",
     )?;
+    for part in &a.parts {
+        let stem = |what: &str| p(&format!("part_{}_{what}", part.name));
+        table(part.table()?, &stem("triangles"), &mut files)?;
+        table(dist_frame("v_normal_m_s", &part.v_normal)?, &stem("v_normal"), &mut files)?;
+        table(dist_frame("angle_deg", &part.angle)?, &stem("angle"), &mut files)?;
+        let vtk = stem("impacts").with_extension("vtk");
+        part.write_vtk(&vtk)?;
+        files.push(vtk);
+        fig(
+            figures::part_map(
+                &stem("density"),
+                &format!("Impact density on {}, over 1 mm discs ({span})", part.name),
+                &part.mesh,
+                &part.smoothed_density(1.0),
+                "impacts mm⁻² s⁻¹",
+            ),
+            &mut files,
+            "part map",
+        )?;
+        fig(
+            figures::distributions(&stem("v_normal_fig"), &format!("Normal impact speed on {} ({label})", part.name), "v_n (m/s)", &[("all".into(), &part.v_normal)]),
+            &mut files,
+            "part speeds",
+        )?;
+        fig(
+            figures::distributions(&stem("angle_fig"), &format!("Impact angle on {} ({label})", part.name), "θ from the normal (degrees)", &[("all".into(), &part.angle)]),
+            &mut files,
+            "part angles",
+        )?;
+    }
     Ok(files)
 }
 

@@ -73,6 +73,9 @@ struct ImpactColumns {
     kinetic_energy_j: Vec<f64>,
     from_r_m: Vec<f64>,
     from_z_m: Vec<f64>,
+    /// For a part impact, the part's index and the triangle hit; null otherwise.
+    part: Vec<Option<u32>>,
+    triangle: Vec<Option<u32>>,
 }
 
 impl ImpactColumns {
@@ -99,6 +102,8 @@ impl ImpactColumns {
             kinetic_energy_j: Vec::with_capacity(rows),
             from_r_m: Vec::with_capacity(rows),
             from_z_m: Vec::with_capacity(rows),
+            part: Vec::new(),
+            triangle: Vec::new(),
         }
     }
 
@@ -127,7 +132,36 @@ impl ImpactColumns {
             columns.push(f64_column("kinetic_energy_j", c.kinetic_energy_j));
         }
         columns.extend([f64_column("from_r_m", c.from_r_m), f64_column("from_z_m", c.from_z_m)]);
+        if full {
+            columns.push(UInt32Chunked::from_iter_options("part".into(), c.part.into_iter()).into_column());
+            columns.push(UInt32Chunked::from_iter_options("triangle".into(), c.triangle.into_iter()).into_column());
+        }
         DataFrame::new_infer_height(columns)
+    }
+}
+
+/// Columns of the part-impacts table: one row per impact on a part's triangle.
+#[derive(Default)]
+struct PartColumns {
+    time_s: Vec<f64>,
+    part: Vec<u32>,
+    triangle: Vec<u32>,
+    v_normal_m_s: Vec<f64>,
+    angle_deg: Vec<f64>,
+    kinetic_energy_j: Vec<f64>,
+}
+
+impl PartColumns {
+    fn take(&mut self) -> PolarsResult<DataFrame> {
+        let c = std::mem::take(self);
+        DataFrame::new_infer_height(vec![
+            f64_column("time_s", c.time_s),
+            UInt32Chunked::from_vec("part".into(), c.part).into_column(),
+            UInt32Chunked::from_vec("triangle".into(), c.triangle).into_column(),
+            f64_column("v_normal_m_s", c.v_normal_m_s),
+            f64_column("angle_deg", c.angle_deg),
+            f64_column("kinetic_energy_j", c.kinetic_energy_j),
+        ])
     }
 }
 
@@ -168,13 +202,21 @@ pub struct ImpactRows {
     /// Wall impacts inside the window so far, on every wall, rows or not.
     impacts: u64,
     cols: ImpactColumns,
+    parts: PartColumns,
 }
 
 impl ImpactRows {
     /// The whole impacts table, for a replay from the recording's first keyframe: no
     /// sphere has a previous event.
     pub fn new(rec: &Recording) -> ImpactRows {
-        ImpactRows { mass: rec.config().shot.mass_kg(), previous: vec![None; rec.config().shot.count as usize], full: true, impacts: 0, cols: ImpactColumns::default() }
+        ImpactRows {
+            mass: rec.config().shot.mass_kg(),
+            previous: vec![None; rec.config().shot.count as usize],
+            full: true,
+            impacts: 0,
+            cols: ImpactColumns::default(),
+            parts: PartColumns::default(),
+        }
     }
 
     /// The rows the analyses read and no more: impacts on the cover and the sonotrode
@@ -196,9 +238,14 @@ impl ImpactRows {
         self
     }
 
-    /// Rows so far.
+    /// Rows so far of the impacts table.
     pub fn len(&self) -> usize {
         self.cols.len()
+    }
+
+    /// Rows so far of the part-impacts table.
+    pub fn part_rows(&self) -> usize {
+        self.parts.time_s.len()
     }
 
     pub fn is_empty(&self) -> bool {
@@ -240,6 +287,7 @@ impl ImpactRows {
         let n_hat = match kind {
             EventKind::Cover => [0.0, 0.0, 1.0],
             EventKind::Sonotrode => [0.0, 0.0, -1.0],
+            EventKind::Part => e.normal,
             _ => [x / rho, y / rho, 0.0],
         };
         let v_rel = [v[0], v[1], v[2] - if kind == EventKind::Sonotrode { e.wall_velocity } else { 0.0 }];
@@ -248,6 +296,19 @@ impl ImpactRows {
             let t = [v_rel[0] - vn * n_hat[0], v_rel[1] - vn * n_hat[1], v_rel[2] - vn * n_hat[2]];
             (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt()
         };
+        let kinetic_energy = 0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        if let Some(part) = e.record.part() {
+            let p = &mut self.parts;
+            p.time_s.push(t);
+            p.part.push(part as u32);
+            p.triangle.push(e.record.j);
+            p.v_normal_m_s.push(vn);
+            p.angle_deg.push(vt.atan2(vn).to_degrees());
+            p.kinetic_energy_j.push(kinetic_energy);
+            if !self.full {
+                return;
+            }
+        }
         let from = from.unwrap_or([f64::NAN; 3]);
         let cols = &mut self.cols;
         cols.time_s.push(t);
@@ -265,8 +326,17 @@ impl ImpactRows {
             cols.azimuth_rad.push(y.atan2(x));
             cols.v_normal_m_s.push(vn);
             cols.v_tangential_m_s.push(vt);
-            cols.kinetic_energy_j.push(0.5 * self.mass * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]));
+            cols.kinetic_energy_j.push(kinetic_energy);
+            let part = e.record.part().map(|p| p as u32);
+            cols.part.push(part);
+            cols.triangle.push(part.map(|_| e.record.j));
         }
+    }
+
+    /// The part-impact rows so far (columns `time_s`, `part`, `triangle`, `v_normal_m_s`,
+    /// `angle_deg`, `kinetic_energy_j`); that builder starts again empty.
+    pub fn take_parts(&mut self) -> PolarsResult<DataFrame> {
+        self.parts.take()
     }
 
     /// The rows so far as a DataFrame; the builder starts again empty.

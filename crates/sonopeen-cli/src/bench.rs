@@ -126,7 +126,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             c.stale as f64 / n as f64
         );
     }
-    for preset in ["table1-n200", "table1-n1000", "large-r100-n8000"] {
+    let mut plain = None;
+    for preset in ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"] {
         let cfg = sonopeen_config::load(sonopeen_config::Source::Preset(preset), &[])?;
         let mut sim = Simulation::new(&cfg)?;
         sim.run_until(cfg.run.warmup_s, &mut ())?;
@@ -151,6 +152,20 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             c.regularised,
             wall / args.chamber_seconds * 26.0
         );
+        let rate = n as f64 / wall;
+        match preset {
+            "table1-n1000" => plain = Some(rate),
+            "table1-n1000-pin" => {
+                let triangles: usize = cfg.parts.iter().map(|p| p.placed.triangles.len()).sum();
+                println!(
+                    "    {} triangles, {} part collisions; {:.2} of the plain table1-n1000 chamber's collisions/s",
+                    triangles,
+                    c.of(sonopeen_engine::EventKind::Part),
+                    plain.map_or(f64::NAN, |p| rate / p)
+                );
+            }
+            _ => {}
+        }
     }
     Ok(())
 }

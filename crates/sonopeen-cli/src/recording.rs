@@ -29,6 +29,9 @@ pub fn info(args: &InfoArgs) -> anyhow::Result<()> {
     for (kind, n) in &info.by_kind {
         say!("  {kind:<13} {n}");
     }
+    for (part, n) in &info.by_part {
+        say!("    {part:<11} {n}");
+    }
     say!("regularised     {} ({:.2} %)", info.regularised, 100.0 * info.regularised as f64 / info.collisions.max(1) as f64);
     if info.grazing > 0 {
         say!("grazing         {} (no impulse)", info.grazing);

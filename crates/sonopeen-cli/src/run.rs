@@ -50,6 +50,8 @@ pub struct CollisionCounts {
     pub side_wall: u64,
     pub cover: u64,
     pub sonotrode: u64,
+    /// On the parts, all together (0 without parts).
+    pub parts: u64,
 }
 
 /// Progress bar, Ctrl-C, and the start of the measured window.
@@ -237,6 +239,7 @@ fn report(
             side_wall: d(EventKind::SideWall),
             cover: d(EventKind::Cover),
             sonotrode: d(EventKind::Sonotrode),
+            parts: d(EventKind::Part),
         },
         regularised: c.regularised - c0.regularised,
         sim_time_s: (sim.time() - warmup.max(outcome.started_at)).max(0.0),
@@ -254,8 +257,9 @@ fn report(
         recording_bytes: out.and_then(|p| std::fs::metadata(p).ok()).map(|m| m.len()),
         interrupted: outcome.interrupted,
     };
+    let parts = if sim.config().parts.is_empty() { String::new() } else { format!(", {} on the parts", summary.collisions.parts) };
     eprintln!(
-        "{} collisions in {:.3} s simulated after the warm-up ({} pair, {} side wall, {} cover, {} sonotrode; {} regularised), \
+        "{} collisions in {:.3} s simulated after the warm-up ({} pair, {} side wall, {} cover, {} sonotrode{parts}; {} regularised), \
          {:.2} s wall, {:.3} M collisions/s",
         summary.events,
         summary.sim_time_s,

@@ -18,8 +18,12 @@
 //! unknown keys are rejected.
 
 use sonopeen_engine::{Config, ConfigError};
-use std::path::{Path, PathBuf};
+use sonopeen_geometry::TriMesh;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Arc;
 use toml::{Table, Value};
+
+pub mod mesh;
 
 mod generated {
     include!(concat!(env!("OUT_DIR"), "/presets.rs"));
@@ -72,6 +76,8 @@ pub enum Error {
     Parse { origin: String, message: String },
     #[error("bad override `{arg}`: {why}")]
     Override { arg: String, why: String },
+    #[error("`{field}` = {file:?}: {why}")]
+    Mesh { field: String, file: String, why: String },
     #[error(transparent)]
     Invalid(#[from] ConfigError),
 }
@@ -84,8 +90,97 @@ pub fn preset(name: &str) -> Result<Preset, Error> {
     })
 }
 
-/// Reads a configuration, applies the overrides in order, and validates the result.
+/// Reads a configuration, applies the overrides in order, reads the parts' mesh files,
+/// and validates the result.
+///
+/// A part's mesh file is found relative to the configuration file's folder (a file), to
+/// `data/presets/` (a preset: the meshes under `data/meshes/` are compiled in, like the
+/// presets), or to the current folder (text).
 pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
+    let mut config = parse(source, overrides)?;
+    let base = match source {
+        Source::Preset(_) => MeshBase::Presets,
+        Source::File(path) => MeshBase::Folder(path.parent().map(Path::to_path_buf).unwrap_or_default()),
+        Source::Text { .. } => MeshBase::Folder(PathBuf::new()),
+    };
+    read_meshes(&mut config, &base)?;
+    config.validate()?;
+    Ok(config)
+}
+
+/// A recorded configuration with its parts' placed triangles, as the recording carries
+/// them (one per part, in order): no file is read. Validated.
+pub fn load_recorded(toml: &str, placed: Vec<TriMesh>) -> Result<Config, Error> {
+    let mut config = parse(Source::Text { toml, origin: "recorded configuration" }, &[])?;
+    if placed.len() != config.parts.len() {
+        return Err(Error::Mesh {
+            field: "parts".into(),
+            file: String::new(),
+            why: format!("the configuration has {} parts but the recording carries {} meshes", config.parts.len(), placed.len()),
+        });
+    }
+    for (part, mesh) in config.parts.iter_mut().zip(placed) {
+        part.placed = Arc::new(mesh);
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// Where the mesh files of a configuration's parts are.
+enum MeshBase {
+    Folder(PathBuf),
+    Presets,
+}
+
+/// Reads each part's mesh file, checks it against `mesh_sha256` if the configuration gives
+/// one (and records it otherwise), and places its triangles.
+fn read_meshes(config: &mut Config, base: &MeshBase) -> Result<(), Error> {
+    for (k, part) in config.parts.iter_mut().enumerate() {
+        let bad = |why: String| Error::Mesh { field: format!("parts[{k}].mesh"), file: part.mesh.clone(), why };
+        if part.mesh.is_empty() {
+            return Err(bad("a mesh file (STL or OBJ) is required".into()));
+        }
+        let bytes = match base {
+            MeshBase::Folder(dir) => {
+                let path = dir.join(&part.mesh);
+                std::fs::read(&path).map_err(|e| bad(format!("cannot read {}: {e}", path.display())))?
+            }
+            MeshBase::Presets => embedded_mesh(&part.mesh)
+                .ok_or_else(|| {
+                    bad(format!("no such mesh under data/meshes/ (there are: {})", generated::MESHES.iter().map(|m| m.0).collect::<Vec<_>>().join(", ")))
+                })?
+                .to_vec(),
+        };
+        let sha = mesh::sha256(&bytes);
+        if !part.mesh_sha256.is_empty() && !part.mesh_sha256.eq_ignore_ascii_case(&sha) {
+            return Err(bad(format!("the file's SHA-256 is {sha}, not the {} that mesh_sha256 requires", part.mesh_sha256)));
+        }
+        let raw = mesh::parse(&bytes, &part.mesh).map_err(bad)?;
+        part.mesh_sha256 = sha;
+        part.placed = Arc::new(part.place(&raw));
+    }
+    Ok(())
+}
+
+/// A mesh compiled in from `data/meshes/`, by its path relative to `data/presets/`.
+fn embedded_mesh(relative: &str) -> Option<&'static [u8]> {
+    let mut parts: Vec<String> = vec!["presets".into()];
+    for c in Path::new(relative).components() {
+        match c {
+            Component::ParentDir => {
+                parts.pop();
+            }
+            Component::Normal(x) => parts.push(x.to_string_lossy().into_owned()),
+            _ => {}
+        }
+    }
+    let key = parts.join("/");
+    generated::MESHES.iter().find(|m| m.0 == key).map(|m| m.1)
+}
+
+/// Reads a configuration and applies the overrides, without reading mesh files or
+/// validating: what [`load`] and [`load_recorded`] start from.
+pub fn parse(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
     let (text, origin) = match source {
         Source::Preset(name) => (preset(name)?.toml.to_string(), format!("preset {name}")),
         Source::File(path) => (
@@ -102,16 +197,14 @@ pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
     let what = if overrides.is_empty() { origin } else { format!("{origin} with overrides") };
     // Through serde_path_to_error, so that a value of the wrong type names its key
     // (`shot.diameter_m: invalid type: string "x", expected f64`), not only the document.
-    let config: Config = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+    serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner().to_string();
         // toml adds the key on a line of its own for some errors; it is said once, first.
         let message = inner.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with("in `")).collect::<Vec<_>>().join(" ");
         let message = if path.is_empty() || path == "." { message } else { format!("`{path}`: {message}") };
         Error::Parse { origin: what, message }
-    })?;
-    config.validate()?;
-    Ok(config)
+    })
 }
 
 /// Applies one `path.to.key=value` override. The value is read as a TOML value (number,

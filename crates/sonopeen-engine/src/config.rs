@@ -35,9 +35,10 @@ pub struct Config {
     pub initial: Initial,
     /// Seed, duration and warm-up.
     pub run: Run,
-    /// Static parts in the chamber, as placed triangle meshes. Reading and placing a mesh
-    /// file is the configuration crate's job; the engine takes the triangles.
-    #[serde(skip)]
+    /// Static parts in the chamber (`[[parts]]`): triangle meshes with their placement and
+    /// restitution. Reading the mesh files is the configuration crate's job; the engine
+    /// takes the placed triangles.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub parts: Vec<crate::parts::Part>,
 }
 
@@ -667,9 +668,24 @@ impl Config {
                 return Err(err(&format!("{field}.name"), part.name.as_str(), "each part needs its own name"));
             }
             part.restitution.validate(&format!("{field}.restitution"))?;
-            let mesh = &part.mesh;
+            if !(part.scale.is_finite() && part.scale > 0.0) {
+                return Err(err(&format!("{field}.scale"), part.scale, "a finite number > 0 is required"));
+            }
+            for (key, v) in [("rotate_deg", part.rotate_deg), ("translate_m", part.translate_m)] {
+                if v.iter().any(|x| !x.is_finite()) {
+                    return Err(err(&format!("{field}.{key}"), format!("{v:?}").as_str(), "three finite numbers are required"));
+                }
+            }
+            let mesh = &part.placed;
             if mesh.triangles.is_empty() {
-                return Err(err(&format!("{field}.mesh"), part.name.as_str(), "the part has no triangles"));
+                return Err(err(
+                    &format!("{field}.mesh"),
+                    part.mesh.as_str(),
+                    "no triangles were loaded for this part (the configuration crate reads the mesh file)",
+                ));
+            }
+            if self.parts.len() > MAX_PARTS {
+                return Err(err("parts", self.parts.len() as u32, format!("at most {MAX_PARTS} parts")));
             }
             let (lo, hi) = mesh.aabb();
             let size = [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]];
@@ -772,6 +788,8 @@ pub const MAX_LENGTH_M: f64 = 1e100;
 /// Lowest sonotrode frequency accepted, Hz: a period of at most 1e100 s keeps every ramp
 /// start up to the predictor's horizon (ramp 2^50) finite.
 pub const MIN_FREQUENCY_HZ: f64 = 1e-100;
+/// Most parts in one chamber (a recording's kind byte numbers them from 4).
+pub const MAX_PARTS: usize = 252;
 /// Densest shot material accepted, kg/m³.
 pub const MAX_DENSITY_KG_M3: f64 = 1e5;
 /// Most spheres one simulation holds.

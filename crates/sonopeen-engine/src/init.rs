@@ -58,7 +58,7 @@ fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
     let jitter = 0.5 * (SPACING - 1.0) * sigma;
     let margin = 0.5 * sigma + jitter * 3f64.sqrt() + 1e-9 * sigma;
     for part in &cfg.parts {
-        let mesh = &part.mesh;
+        let mesh = &part.placed;
         let closed = mesh.check_closed().is_ok();
         let (lo, hi) = mesh.aabb();
         sites.retain(|&p| {

@@ -12,21 +12,102 @@
 use crate::cells::Grid;
 use crate::config::Surface;
 use sonopeen_geometry::sphere_triangle::{face_time_of_impact_with, point_time_of_impact, segment_time_of_impact, Triangle};
+use sonopeen_geometry::distance::{point_segment, segment_segment};
 use sonopeen_geometry::vector::{norm, sub, Vec3};
 use sonopeen_geometry::{Parabola, TriMesh};
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// A static part: a triangle mesh in the chamber's frame, in metres, with its own
-/// restitution law (eq (5) or a constant, with c_T), like the chamber's own surfaces.
-#[derive(Clone, Debug, PartialEq)]
+/// A static part: a triangle mesh placed in the chamber (a workpiece being peened), with
+/// its own restitution law (eq (5) or a constant, with c_T), like the chamber's surfaces.
+///
+/// The configuration names the mesh file and how to place it; the configuration crate reads
+/// the file (the engine reads no files) and sets [`Part::placed`] from it with
+/// [`Part::place`]. A recording carries the placed triangles, so a replay needs no file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Part {
     /// The part's name, as analyses report it.
     pub name: String,
-    /// Its triangles, placed: in metres, in the chamber's frame (z up from the sonotrode's
-    /// mean surface).
-    pub mesh: Arc<TriMesh>,
+    /// The mesh file, STL (binary or ASCII) or Wavefront OBJ, as the configuration gives it.
+    pub mesh: String,
+    /// SHA-256 of the mesh file, hexadecimal: set when the file is read; if the configuration
+    /// gives one, the file must match it.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub mesh_sha256: String,
+    /// The unit of the file's coordinates.
+    pub unit: LengthUnit,
+    /// Uniform scale applied to the file's coordinates (after the unit).
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Rotation about the chamber's fixed x, y and z axes, in that order, degrees (after
+    /// scaling).
+    #[serde(default)]
+    pub rotate_deg: [f64; 3],
+    /// Translation, m (last).
+    #[serde(default)]
+    pub translate_m: [f64; 3],
     /// Its restitution law.
     pub restitution: Surface,
+    /// The triangles as placed: metres, chamber frame (z up from the sonotrode's mean
+    /// surface).
+    #[serde(skip)]
+    pub placed: Arc<TriMesh>,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The unit of a mesh file's coordinates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum LengthUnit {
+    #[serde(rename = "m")]
+    Metre,
+    #[serde(rename = "mm")]
+    Millimetre,
+}
+
+impl LengthUnit {
+    /// Metres per unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            LengthUnit::Metre => 1.0,
+            LengthUnit::Millimetre => 1e-3,
+        }
+    }
+}
+
+impl Part {
+    /// A part from triangles already placed in the chamber, in metres (for programs that
+    /// build their meshes in memory): its `mesh` names no file.
+    pub fn from_placed(name: &str, placed: TriMesh, restitution: Surface) -> Part {
+        Part {
+            name: name.to_string(),
+            mesh: String::new(),
+            mesh_sha256: String::new(),
+            unit: LengthUnit::Metre,
+            scale: 1.0,
+            rotate_deg: [0.0; 3],
+            translate_m: [0.0; 3],
+            restitution,
+            placed: Arc::new(placed),
+        }
+    }
+
+    /// The file's mesh placed in the chamber: x ↦ T + R (s u x), with u the unit, s the
+    /// scale and R = R_z R_y R_x the rotation (nalgebra's `Rotation3::from_euler_angles`,
+    /// roll about x first).
+    pub fn place(&self, file_mesh: &TriMesh) -> TriMesh {
+        let [rx, ry, rz] = self.rotate_deg.map(f64::to_radians);
+        let rotation = nalgebra::Rotation3::from_euler_angles(rx, ry, rz);
+        let s = self.scale * self.unit.metres();
+        let t = nalgebra::Vector3::from(self.translate_m);
+        file_mesh.mapped(|p| {
+            let q = rotation * (nalgebra::Vector3::from(p) * s) + t;
+            [q[0], q[1], q[2]]
+        })
+    }
 }
 
 /// What one feature is.
@@ -68,7 +149,7 @@ impl Features {
     pub fn new(parts: &[Part], grid: &Grid, radius: f64) -> Features {
         let mut features = Vec::new();
         for (p, part) in parts.iter().enumerate() {
-            let mesh = &part.mesh;
+            let mesh = &part.placed;
             let mut add = |shape: Shape, triangle: usize| {
                 let points: &[Vec3] = match &shape {
                     Shape::Face(t, _) => &[t.a, t.b, t.c],
@@ -152,7 +233,7 @@ impl Features {
                 fill[c] += 1;
             });
         }
-        Features { features, parts: parts.iter().map(|p| p.mesh.clone()).collect(), start, list }
+        Features { features, parts: parts.iter().map(|p| p.placed.clone()).collect(), start, list }
     }
 
     /// True when there are no parts.
@@ -182,6 +263,18 @@ impl Features {
             Shape::Face(tri, n2) => face_time_of_impact_with(&tri, n2, flight, radius, t_max),
             Shape::Edge(a, b) => segment_time_of_impact(a, b, flight, radius, t_max),
             Shape::Vertex(p) => point_time_of_impact(p, flight, radius, t_max),
+        }
+    }
+
+    /// Whether a sphere of radius ρ whose centre stays within `slack` of the segment ab can
+    /// touch feature f: false when the edge or vertex lies further than ρ + slack from the
+    /// segment. Faces always may (their quadratic is cheaper than the test).
+    #[inline]
+    pub fn may_touch(&self, f: u32, a: Vec3, b: Vec3, reach: f64) -> bool {
+        match self.features[f as usize].shape {
+            Shape::Face(..) => true,
+            Shape::Edge(p, q) => segment_segment(a, b, p, q) <= reach,
+            Shape::Vertex(p) => point_segment(p, a, b) <= reach,
         }
     }
 

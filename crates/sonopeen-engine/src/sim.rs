@@ -1099,14 +1099,40 @@ impl Simulation {
         let t_max = t_cross - p.t;
         // The box the centre sweeps from now to the cell exit: features whose grown boxes
         // miss it cannot be touched in this cell.
-        let (lo, hi) = swept_box(&flight, (self.time - p.t).max(0.0), t_max);
+        let from = (self.time - p.t).max(0.0);
+        // The window ends at the cell exit or at the best contact so far, whichever comes
+        // first. Over it, the box the centre sweeps, and the chord of its flight with the
+        // parabola's sagitta g Δ²/8: features whose grown boxes miss the box, and edges and
+        // vertices further than ρ + sagitta from the chord, cannot be touched in it, and
+        // skip their quartics. Each contact found shortens the window (faces come first in
+        // the lists: their quadratics are cheap, and a face hit leaves few edges near).
+        let window = |best: f64| {
+            let end = t_max.min(best - p.t);
+            let (lo, hi) = swept_box(&flight, from, end);
+            let chord = end.is_finite().then(|| {
+                let span = end - from;
+                (flight.at(from).0, flight.at(end).0, self.half_sigma * (1.0 + 1e-9) + 0.125 * self.g * span * span)
+            });
+            (lo, hi, chord)
+        };
+        let (mut lo, mut hi, mut chord) = window(best.0);
         for &f in self.features.in_cell(p.cell as usize) {
             if !self.features.near(f, lo, hi) {
                 continue;
             }
-            let tau = self.features.time_of_impact(f, &flight, self.half_sigma, t_max);
+            if let Some((a, b, reach)) = chord {
+                if !self.features.may_touch(f, a, b, reach) {
+                    continue;
+                }
+            }
+            // Only contacts before the best so far matter: the search stops there (with
+            // room for the rounding of best − t, so that no contact earlier than best is
+            // missed), which ends a quartic's search early without moving its roots.
+            let limit = t_max.min((best.0 - p.t) * (1.0 + 4.0 * f64::EPSILON));
+            let tau = self.features.time_of_impact(f, &flight, self.half_sigma, limit);
             if p.t + tau < best.0 {
                 *best = (p.t + tau, PART, f);
+                (lo, hi, chord) = window(best.0 * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
             }
         }
     }

@@ -15,6 +15,7 @@
 //! by their derivatives ([`roots`]), so that no contact is ever missed.
 //!
 //! - [`vector`]: 3-vectors as `[f64; 3]`;
+//! - [`distance`]: point–segment and segment–segment distances (for quick rejections);
 //! - [`parabola`]: a sphere's free flight;
 //! - [`roots`]: first entries of quadratic and quartic gaps;
 //! - [`sphere_plane`]: a sphere against a plane;
@@ -22,6 +23,7 @@
 //!   closest point of a triangle;
 //! - [`trimesh`]: triangle meshes, checked (degenerate triangles, open edges) and measured.
 
+pub mod distance;
 pub mod parabola;
 pub mod roots;
 pub mod sphere_plane;

@@ -121,58 +121,97 @@ fn bisect_down(c: &[f64], mut a: f64, mut b: f64) -> f64 {
     b
 }
 
-/// The points in (lo, hi) where the polynomial c (degree ≤ 4) changes sign, ascending: its
-/// odd-multiplicity roots, each to the last bit.
-fn sign_changes(c: &[f64], lo: f64, hi: f64) -> Roots {
+/// The roots of a polynomial of degree ≤ 2 in (lo, hi), ascending, in closed form (the
+/// cancellation-free q form for a quadratic).
+fn low_degree_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
     let mut out = Roots::default();
-    let d = degree(c);
-    if d <= 0 {
-        return out;
-    }
-    if d == 1 {
-        let r = -c[0] / c[1];
-        if lo < r && r < hi {
-            out.push(r);
-        }
-        return out;
-    }
-    let mut deriv = [0.0; 4];
-    for k in 1..=d as usize {
-        deriv[k - 1] = k as f64 * c[k];
-    }
-    let crit = if d == 2 {
-        let mut r = Roots::default();
-        let t = -deriv[0] / deriv[1];
+    let mut keep = |t: f64| {
         if lo < t && t < hi {
-            r.push(t);
+            out.push(t);
         }
-        r
-    } else {
-        sign_changes(&deriv[..d as usize], lo, hi)
     };
-    let mut a = lo;
-    let mut fa = eval(c, a);
-    for &b in crit.as_slice().iter().chain(std::iter::once(&hi)) {
-        let fb = eval(c, b);
-        if fa != 0.0 && (fa > 0.0) != (fb > 0.0) {
-            // Monotone on [a, b] with a sign change: bisect for it.
-            let (mut x, mut y) = (a, b);
-            let up = fb > fa;
-            for _ in 0..256 {
-                let m = x + 0.5 * (y - x);
-                if m <= x || m >= y {
-                    break;
-                }
-                if (eval(c, m) > 0.0) == up { y = m } else { x = m }
+    match degree(c) {
+        1 => keep(-c[0] / c[1]),
+        2 => {
+            let (a, b, k) = (c[2], c[1], c[0]);
+            let disc = b * b - 4.0 * a * k;
+            if disc > 0.0 {
+                let q = -0.5 * (b + b.signum() * disc.sqrt());
+                let (r1, r2) = (q / a, k / q);
+                let (r1, r2) = if r1 <= r2 { (r1, r2) } else { (r2, r1) };
+                keep(r1);
+                keep(r2);
             }
-            out.push(y);
-        } else if fb == 0.0 && b < hi {
-            out.push(b);
         }
-        a = b;
-        fa = fb;
+        _ => {}
     }
     out
+}
+
+/// The points in (lo, hi) where the polynomial p (degree ≤ 3) changes sign, one at a time in
+/// ascending order, each to the last bit: p is cut into monotone pieces at the roots of p′
+/// (closed form), and each piece with a sign change is bisected. Lazy, so that a search that
+/// stops early computes only the roots it passes; each root's value depends on p, lo and hi
+/// alone.
+struct SignChanges<'p> {
+    p: &'p [f64],
+    cuts: Roots,
+    next_cut: usize,
+    a: f64,
+    fa: f64,
+    hi: f64,
+    done: bool,
+}
+
+impl<'p> SignChanges<'p> {
+    fn new(p: &'p [f64], lo: f64, hi: f64) -> SignChanges<'p> {
+        let d = degree(p);
+        let mut dp = [0.0; 3];
+        for k in 1..=(d.max(0) as usize).min(3) {
+            dp[k - 1] = k as f64 * p[k];
+        }
+        let cuts = if d >= 2 { low_degree_roots(&dp[..d as usize], lo, hi) } else { Roots::default() };
+        SignChanges { p, cuts, next_cut: 0, a: lo, fa: eval(p, lo), hi, done: d <= 0 }
+    }
+}
+
+impl Iterator for SignChanges<'_> {
+    type Item = f64;
+
+    fn next(&mut self) -> Option<f64> {
+        while !self.done {
+            let b = match self.cuts.as_slice().get(self.next_cut) {
+                Some(&b) => {
+                    self.next_cut += 1;
+                    b
+                }
+                None => {
+                    self.done = true;
+                    self.hi
+                }
+            };
+            let fb = eval(self.p, b);
+            let (a, fa) = (self.a, self.fa);
+            self.a = b;
+            self.fa = fb;
+            if fa != 0.0 && (fa > 0.0) != (fb > 0.0) {
+                // Monotone on [a, b] with a sign change: bisect for it.
+                let (mut x, mut y) = (a, b);
+                let up = fb > fa;
+                for _ in 0..256 {
+                    let m = x + 0.5 * (y - x);
+                    if m <= x || m >= y {
+                        break;
+                    }
+                    if (eval(self.p, m) > 0.0) == up { y = m } else { x = m }
+                }
+                return Some(y);
+            } else if fb == 0.0 && !self.done {
+                return Some(b);
+            }
+        }
+        None
+    }
 }
 
 /// Calls `visit` with each time τ ∈ [0, t_max] at which the quartic gap f enters contact,
@@ -181,9 +220,9 @@ fn sign_changes(c: &[f64], lo: f64, hi: f64) -> Roots {
 ///
 /// The pieces on which f is monotone are cut at the roots of f′ in (0, B), B a bound on the
 /// roots of f and f′, independently of `t_max`: so an entry's time does not depend on the
-/// window it was searched in, and two predictions of one contact agree to the bit. On a
-/// decreasing piece [a, b], f enters at a if f(a) ≤ 0 (overlapping and approaching), or at
-/// its root if f(a) > 0 ≥ f(b).
+/// window it was searched in, and two predictions of one contact agree to the bit. The
+/// window only decides how many pieces are looked at. On a decreasing piece [a, b], f
+/// enters at a if f(a) ≤ 0 (overlapping and approaching), or at its root if f(a) > 0 ≥ f(b).
 pub fn entries(f: &Quartic, t_max: f64, mut visit: impl FnMut(f64) -> bool) -> f64 {
     let d = degree(f);
     if d <= 0 {
@@ -194,13 +233,15 @@ pub fn entries(f: &Quartic, t_max: f64, mut visit: impl FnMut(f64) -> bool) -> f
         deriv[k - 1] = k as f64 * f[k];
     }
     let bound = cauchy_bound(f).max(cauchy_bound(&deriv[..d as usize]));
-    let crit = sign_changes(&deriv[..d as usize], 0.0, bound);
+    let mut crit = SignChanges::new(&deriv[..d as usize], 0.0, bound);
     let mut a = 0.0;
     let mut fa = eval(f, a);
-    for &b in crit.as_slice().iter().chain(std::iter::once(&bound)) {
-        if a > t_max {
-            break;
-        }
+    let mut last = false;
+    while !last && a <= t_max {
+        let b = crit.next().unwrap_or_else(|| {
+            last = true;
+            bound
+        });
         let fb = eval(f, b);
         if fb < fa {
             let entry = if fa <= 0.0 {

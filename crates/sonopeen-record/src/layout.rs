@@ -1,5 +1,6 @@
-//! The record layouts of format version 1: the contract between the simulator and every
-//! analysis. `FORMAT.md` describes the same layouts for readers in other languages.
+//! The record layouts of format version 2 (and those of version 1, which are still read):
+//! the contract between the simulator and every analysis. `FORMAT.md` describes the same
+//! layouts for readers in other languages.
 //!
 //! Every record is a fixed-layout little-endian struct, byte-identical to the legacy
 //! (fixint, little-endian) bincode 1 serde encoding of the same struct: fields in
@@ -11,22 +12,43 @@
 use bytemuck::{Pod, Zeroable};
 use serde::{Deserialize, Serialize};
 use sonopeen_engine::{Collision, Counters, EventKind, LazyState};
+use sonopeen_geometry::TriMesh;
 
 #[cfg(target_endian = "big")]
 compile_error!("sonopeen's recording format is little-endian and read zero-copy; big-endian hosts are not supported");
 
-/// Version of the recording format written by this crate.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version of the recording format written by this crate. Version 2 added parts: impacts
+/// on a part's triangle (`kind` ≥ 4), a fifth collision counter, and each part's placed mesh
+/// as an attachment.
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Topic and schema of the collision channel.
 pub const COLLISIONS_TOPIC: &str = "/collisions";
-pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v1";
+pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v2";
 /// Topic and schema of the keyframe channel.
 pub const KEYFRAMES_TOPIC: &str = "/keyframes";
-pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v1";
+pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v2";
 /// Topic and schema of the run-statistics channel.
 pub const STATS_TOPIC: &str = "/stats";
-pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v1";
+pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v2";
+
+/// The schema names of a format version, in channel order (collisions, keyframes, stats).
+pub fn schemas(version: u32) -> [&'static str; 3] {
+    if version >= 2 {
+        [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA]
+    } else {
+        ["sonopeen.CollisionBlock.v1", "sonopeen.Keyframe.v1", "sonopeen.RunStats.v1"]
+    }
+}
+
+/// Attachment name of part k's placed mesh, and its media type.
+pub fn mesh_attachment_name(k: usize) -> String {
+    format!("parts/{k}.mesh")
+}
+pub const MESH_MEDIA_TYPE: &str = "application/x-sonopeen-trimesh";
+
+/// Kind codes from this one on are part impacts: part = kind − 4.
+pub const FIRST_PART_KIND: u8 = 4;
 /// Schema and message encoding name (MCAP's fields) for all channels.
 pub const ENCODING: &str = "sonopeen-bincode-le";
 /// Name of the MCAP metadata record holding the configuration.
@@ -56,9 +78,10 @@ pub struct CollisionRecord {
     pub time_s: f64,
     /// The sphere (for a pair, the smaller index).
     pub i: u32,
-    /// The partner sphere, or `u32::MAX` for a wall.
+    /// The partner sphere; for a part impact, the triangle hit; `u32::MAX` for the
+    /// chamber's walls.
     pub j: u32,
-    /// 0 pair, 1 side wall, 2 cover, 3 sonotrode.
+    /// 0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k an impact on part k (version 2).
     pub kind: u8,
     /// Bit 0: made elastic by the TC model. Bit 1: grazing (no impulse). Bits 2 and 3:
     /// sphere i, j slides on the side wall after the event.
@@ -91,8 +114,8 @@ impl CollisionRecord {
         CollisionRecord {
             time_s: e.time,
             i: e.i,
-            j: e.j,
-            kind: e.kind as u8,
+            j: if e.kind == EventKind::Part { e.triangle } else { e.j },
+            kind: if e.kind == EventKind::Part { FIRST_PART_KIND + e.part as u8 } else { e.kind as u8 },
             flags: ((e.regularised as u8) * FLAG_REGULARISED)
                 | ((e.grazing as u8) * FLAG_GRAZING)
                 | ((e.sliding[0] as u8) * FLAG_SLIDING_I)
@@ -103,7 +126,12 @@ impl CollisionRecord {
 
     /// The event kind, if the code is known.
     pub fn event_kind(&self) -> Option<EventKind> {
-        EventKind::ALL.get(self.kind as usize).copied()
+        if self.kind >= FIRST_PART_KIND { Some(EventKind::Part) } else { EventKind::ALL.get(self.kind as usize).copied() }
+    }
+
+    /// For a part impact, the part's index.
+    pub fn part(&self) -> Option<usize> {
+        (self.kind >= FIRST_PART_KIND).then(|| (self.kind - FIRST_PART_KIND) as usize)
     }
 }
 
@@ -136,14 +164,14 @@ impl From<SphereRecord> for LazyState {
 /// Size of one encoded [`SphereRecord`].
 pub const SPHERE_RECORD_LEN: usize = std::mem::size_of::<SphereRecord>();
 
-/// The engine's physical running totals, 64 bytes. Its bookkeeping counts (cell
+/// The engine's physical running totals, 72 bytes. Its bookkeeping counts (cell
 /// crossings, stale calendar entries, re-checks, wall captures) are left out: they depend on the calendar's history,
 /// not on the trajectory, and would make a resumed recording differ from the original.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 #[repr(C, packed)]
 pub struct CountersRecord {
-    /// Collisions by kind code.
-    pub collisions: [u64; 4],
+    /// Collisions by kind: pair, side wall, cover, sonotrode, all parts.
+    pub collisions: [u64; 5],
     pub regularised: u64,
     pub grazing: u64,
     pub pair_virial_m2_s: f64,
@@ -152,8 +180,9 @@ pub struct CountersRecord {
 
 impl From<&Counters> for CountersRecord {
     fn from(c: &Counters) -> Self {
+        let k = c.collisions;
         CountersRecord {
-            collisions: c.collisions,
+            collisions: [k[0], k[1], k[2], k[3], c.part_collisions],
             regularised: c.regularised,
             grazing: c.grazing,
             pair_virial_m2_s: c.pair_virial_m2_s,
@@ -164,9 +193,10 @@ impl From<&Counters> for CountersRecord {
 
 impl From<CountersRecord> for Counters {
     fn from(c: CountersRecord) -> Self {
+        let k = c.collisions;
         Counters {
-            collisions: c.collisions,
-            part_collisions: 0,
+            collisions: [k[0], k[1], k[2], k[3]],
+            part_collisions: k[4],
             regularised: c.regularised,
             crossings: 0,
             stale: 0,
@@ -179,7 +209,50 @@ impl From<CountersRecord> for Counters {
     }
 }
 
-/// The fixed part of a keyframe message, 80 bytes: followed by `spheres` × [`SphereRecord`].
+/// The counters of format version 1, 64 bytes: no part collisions.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct CountersRecordV1 {
+    pub collisions: [u64; 4],
+    pub regularised: u64,
+    pub grazing: u64,
+    pub pair_virial_m2_s: f64,
+    pub max_overlap_sigma: f64,
+}
+
+impl From<CountersRecordV1> for CountersRecord {
+    fn from(c: CountersRecordV1) -> Self {
+        let k = c.collisions;
+        CountersRecord {
+            collisions: [k[0], k[1], k[2], k[3], 0],
+            regularised: c.regularised,
+            grazing: c.grazing,
+            pair_virial_m2_s: c.pair_virial_m2_s,
+            max_overlap_sigma: c.max_overlap_sigma,
+        }
+    }
+}
+
+/// A keyframe's fixed part in format version 1, 80 bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[repr(C, packed)]
+struct KeyframeHeaderV1 {
+    time_s: f64,
+    counters: CountersRecordV1,
+    spheres: u64,
+}
+
+/// A statistics message in format version 1, 88 bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[repr(C, packed)]
+struct StatsRecordV1 {
+    time_s: f64,
+    kinetic_energy_j: f64,
+    potential_energy_j: f64,
+    counters: CountersRecordV1,
+}
+
+/// The fixed part of a keyframe message, 88 bytes: followed by `spheres` × [`SphereRecord`].
 /// As a whole the message is the bincode encoding of
 /// `struct Keyframe { time_s: f64, counters: CountersRecord, spheres: Vec<SphereRecord> }`.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
@@ -191,7 +264,7 @@ pub struct KeyframeHeader {
     pub spheres: u64,
 }
 
-/// A periodic statistics message, 88 bytes.
+/// A periodic statistics message, 96 bytes.
 #[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
 #[repr(C, packed)]
 pub struct StatsRecord {
@@ -203,10 +276,11 @@ pub struct StatsRecord {
 
 /// Human-readable layout descriptions, stored as each channel's MCAP schema.
 pub const COLLISIONS_SCHEMA_TEXT: &str = "\
-sonopeen.CollisionBlock.v1: a block of collisions in time order, little-endian, no padding.
+sonopeen.CollisionBlock.v2: a block of collisions in time order, little-endian, no padding.
 u64 count, then count records of 42 bytes:
-  f64 time_s; u32 i; u32 j (0xFFFFFFFF for a wall); u8 kind (0 pair, 1 side wall, 2 cover,
-  3 sonotrode); u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
+  f64 time_s; u32 i; u32 j (the partner; for a part impact the triangle; 0xFFFFFFFF for the
+  chamber's walls); u8 kind (0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k part k);
+  u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
   f64 v[3]: for a wall, the velocity of i just after (m/s); for a pair, dv with
   v_i' = v_i + dv and v_j' = v_j - dv. Flags bits 2 and 3: i, j slide on the side wall after.
 Positions and pre-impact velocities are not stored: they follow from each sphere's previous
@@ -216,8 +290,8 @@ sphere sliding on the side wall, on the circle of radius R - sigma/2 at angular 
 Bincode 1 (legacy, fixint) of Vec<CollisionRecord>.";
 
 pub const KEYFRAMES_SCHEMA_TEXT: &str = "\
-sonopeen.Keyframe.v1: the full state of every sphere, little-endian, no padding.
-f64 time_s; counters (u64 collisions[4] by kind, u64 regularised, u64 grazing,
+sonopeen.Keyframe.v2: the full state of every sphere, little-endian, no padding.
+f64 time_s; counters (u64 collisions[5]: pair, side wall, cover, sonotrode, parts, u64 regularised, u64 grazing,
 f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 72 bytes:
   f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s);
   u64 flags (bit 0: slides on the side wall).
@@ -225,8 +299,8 @@ A sphere's state at time T >= t is its free flight from (r, v, t). Bincode 1 of
 struct { time_s, counters, spheres: Vec<SphereRecord> }.";
 
 pub const STATS_SCHEMA_TEXT: &str = "\
-sonopeen.RunStats.v1: periodic run statistics, little-endian, no padding, 88 bytes.
-f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v1).";
+sonopeen.RunStats.v2: periodic run statistics, little-endian, no padding, 96 bytes.
+f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v2).";
 
 /// Appends a collision block message: u64 count, then the records.
 pub fn encode_block(records: &[CollisionRecord], out: &mut Vec<u8>) {
@@ -271,11 +345,18 @@ pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState]) 
     out
 }
 
-/// Decodes a keyframe message.
-pub fn decode_keyframe(data: &[u8]) -> Result<(KeyframeHeader, Vec<LazyState>), DecodeError> {
-    let size = std::mem::size_of::<KeyframeHeader>();
-    length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
-    let header: KeyframeHeader = bytemuck::pod_read_unaligned(&data[..size]);
+/// Decodes a keyframe message of format `version`.
+pub fn decode_keyframe(data: &[u8], version: u32) -> Result<(KeyframeHeader, Vec<LazyState>), DecodeError> {
+    let (size, header) = if version >= 2 {
+        let size = std::mem::size_of::<KeyframeHeader>();
+        length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
+        (size, bytemuck::pod_read_unaligned::<KeyframeHeader>(&data[..size]))
+    } else {
+        let size = std::mem::size_of::<KeyframeHeaderV1>();
+        length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
+        let h: KeyframeHeaderV1 = bytemuck::pod_read_unaligned(&data[..size]);
+        (size, KeyframeHeader { time_s: h.time_s, counters: h.counters.into(), spheres: h.spheres })
+    };
     let spheres = data[size..]
         .chunks_exact(SPHERE_RECORD_LEN)
         .map(|c| LazyState::from(bytemuck::pod_read_unaligned::<SphereRecord>(c)))
@@ -283,12 +364,61 @@ pub fn decode_keyframe(data: &[u8]) -> Result<(KeyframeHeader, Vec<LazyState>), 
     Ok((header, spheres))
 }
 
-/// Decodes a statistics message.
-pub fn decode_stats(data: &[u8]) -> Result<StatsRecord, DecodeError> {
-    if data.len() != std::mem::size_of::<StatsRecord>() {
-        return Err(DecodeError { what: "statistics", why: format!("{} bytes, expected 88", data.len()) });
+/// Decodes a statistics message of format `version`.
+pub fn decode_stats(data: &[u8], version: u32) -> Result<StatsRecord, DecodeError> {
+    let size = if version >= 2 { std::mem::size_of::<StatsRecord>() } else { std::mem::size_of::<StatsRecordV1>() };
+    if data.len() != size {
+        return Err(DecodeError { what: "statistics", why: format!("{} bytes, expected {size}", data.len()) });
     }
-    Ok(bytemuck::pod_read_unaligned(data))
+    if version >= 2 {
+        return Ok(bytemuck::pod_read_unaligned(data));
+    }
+    let s: StatsRecordV1 = bytemuck::pod_read_unaligned(data);
+    Ok(StatsRecord { time_s: s.time_s, kinetic_energy_j: s.kinetic_energy_j, potential_energy_j: s.potential_energy_j, counters: s.counters.into() })
+}
+
+/// A part's placed mesh as its attachment stores it: the bincode 1 encoding of
+/// `struct { vertices: Vec<[f64; 3]>, triangles: Vec<[u32; 3]> }` (u64 count, 24 bytes per
+/// vertex; u64 count, 12 bytes per triangle), the exact doubles the engine used.
+pub fn encode_mesh(mesh: &TriMesh) -> Vec<u8> {
+    let mut out = Vec::with_capacity(16 + 24 * mesh.vertices.len() + 12 * mesh.triangles.len());
+    out.extend_from_slice(&(mesh.vertices.len() as u64).to_le_bytes());
+    for v in &mesh.vertices {
+        for x in v {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    out.extend_from_slice(&(mesh.triangles.len() as u64).to_le_bytes());
+    for t in &mesh.triangles {
+        for i in t {
+            out.extend_from_slice(&i.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Decodes a mesh attachment, and checks the mesh.
+pub fn decode_mesh(data: &[u8]) -> Result<TriMesh, DecodeError> {
+    let bad = |why: String| DecodeError { what: "mesh attachment", why };
+    let count = |at: usize| -> Result<u64, DecodeError> {
+        data.get(at..at + 8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes"))).ok_or_else(|| bad(format!("cut off at byte {at}")))
+    };
+    let nv = count(0)?;
+    let vertices_end = (nv as u128) * 24 + 8;
+    if vertices_end + 8 > data.len() as u128 {
+        return Err(bad(format!("declares {nv} vertices but holds {} bytes", data.len())));
+    }
+    let vertices_end = vertices_end as usize;
+    let nt = count(vertices_end)?;
+    if (nt as u128) * 12 + vertices_end as u128 + 8 != data.len() as u128 {
+        return Err(bad(format!("declares {nt} triangles but holds {} bytes", data.len())));
+    }
+    let f64_at = |o: usize| f64::from_le_bytes(data[o..o + 8].try_into().expect("8 bytes"));
+    let u32_at = |o: usize| u32::from_le_bytes(data[o..o + 4].try_into().expect("4 bytes"));
+    let vertices = (0..nv as usize).map(|k| [f64_at(8 + 24 * k), f64_at(16 + 24 * k), f64_at(24 + 24 * k)]).collect();
+    let at = vertices_end + 8;
+    let triangles = (0..nt as usize).map(|k| [u32_at(at + 12 * k), u32_at(at + 12 * k + 4), u32_at(at + 12 * k + 8)]).collect();
+    TriMesh::new(vertices, triangles).map_err(|e| bad(e.to_string()))
 }
 
 #[cfg(test)]
@@ -299,9 +429,12 @@ mod tests {
     fn layouts_have_the_documented_sizes() {
         assert_eq!(COLLISION_RECORD_LEN, 42);
         assert_eq!(std::mem::size_of::<SphereRecord>(), 72);
-        assert_eq!(std::mem::size_of::<CountersRecord>(), 64);
-        assert_eq!(std::mem::size_of::<KeyframeHeader>(), 80);
-        assert_eq!(std::mem::size_of::<StatsRecord>(), 88);
+        assert_eq!(std::mem::size_of::<CountersRecord>(), 72);
+        assert_eq!(std::mem::size_of::<KeyframeHeader>(), 88);
+        assert_eq!(std::mem::size_of::<StatsRecord>(), 96);
+        assert_eq!(std::mem::size_of::<CountersRecordV1>(), 64);
+        assert_eq!(std::mem::size_of::<KeyframeHeaderV1>(), 80);
+        assert_eq!(std::mem::size_of::<StatsRecordV1>(), 88);
     }
 
     fn sample() -> CollisionRecord {
@@ -348,6 +481,7 @@ mod tests {
         ];
         let mut counters = Counters::default();
         counters.collisions = [1, 2, 3, 4];
+        counters.part_collisions = 5;
         counters.pair_virial_m2_s = 0.5;
         let ours = encode_keyframe(2.0, &counters, &states);
         let theirs = bincode::serialize(&Keyframe {
@@ -357,8 +491,14 @@ mod tests {
         })
         .unwrap();
         assert_eq!(ours, theirs);
-        let (header, back) = decode_keyframe(&ours).unwrap();
+        let (header, back) = decode_keyframe(&ours, 2).unwrap();
         assert_eq!({ header.time_s }, 2.0);
+        assert_eq!(Counters::from(header.counters), counters);
+        assert_eq!(back, states);
+        // Version 1: four counters, none for the parts.
+        let v1 = bincode::serialize(&(2.0f64, CountersRecordV1 { collisions: [1, 2, 3, 4], regularised: 0, grazing: 0, pair_virial_m2_s: 0.5, max_overlap_sigma: 0.0 }, states.iter().map(|&s| SphereRecord::from(s)).collect::<Vec<_>>())).unwrap();
+        let (header, back) = decode_keyframe(&v1, 1).unwrap();
+        assert_eq!({ header.counters.collisions }, [1, 2, 3, 4, 0]);
         assert_eq!(back, states);
         let stats = StatsRecord { time_s: 1.0, kinetic_energy_j: 2.0, potential_energy_j: 3.0, counters: (&counters).into() };
         assert_eq!(bytemuck::bytes_of(&stats), bincode::serialize(&stats).unwrap().as_slice());
@@ -373,7 +513,20 @@ mod tests {
         let mut lying = block.clone();
         lying[0] = 200;
         assert!(decode_block(&lying).is_err());
-        assert!(decode_keyframe(&[0u8; 10]).is_err());
-        assert!(decode_stats(&[0u8; 3]).is_err());
+        assert!(decode_keyframe(&[0u8; 10], 2).is_err());
+        assert!(decode_stats(&[0u8; 3], 2).is_err());
+        assert!(decode_stats(&[0u8; 88], 2).is_err());
+        assert!(decode_stats(&[0u8; 88], 1).is_ok());
+        assert!(decode_mesh(&[0u8; 3]).is_err());
+        assert!(decode_mesh(&[255u8; 40]).is_err());
+    }
+
+    #[test]
+    fn a_mesh_attachment_is_bincode_and_exact() {
+        let mesh = TriMesh::new(vec![[0.0, 0.0, 0.1], [1.0 / 3.0, 0.0, 0.0], [0.0, 2e-3, -0.0]], vec![[0, 1, 2]]).unwrap();
+        let ours = encode_mesh(&mesh);
+        assert_eq!(ours, bincode::serialize(&(&mesh.vertices, &mesh.triangles)).unwrap());
+        assert_eq!(decode_mesh(&ours).unwrap(), mesh);
+        assert!(decode_mesh(&ours[..ours.len() - 1]).is_err());
     }
 }

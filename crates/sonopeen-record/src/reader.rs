@@ -60,6 +60,8 @@ pub struct Recording {
     config: Config,
     metadata: BTreeMap<String, String>,
     summary: Option<mcap::Summary>,
+    /// The file's format version (1 or 2).
+    version: u32,
 }
 
 /// What `sonopeen info` reports.
@@ -72,6 +74,8 @@ pub struct RecordingInfo {
     pub format_version: u32,
     pub collisions: u64,
     pub by_kind: BTreeMap<String, u64>,
+    /// Impacts on each part, by its name (empty without parts).
+    pub by_part: BTreeMap<String, u64>,
     pub regularised: u64,
     pub grazing: u64,
     pub keyframes: u64,
@@ -105,7 +109,7 @@ impl Recording {
         if map.len() < mcap::MAGIC.len() || map[..mcap::MAGIC.len()] != *mcap::MAGIC {
             return Err(RecordError::NotMcap { path });
         }
-        let metadata = read_metadata(&map).map_err(|why| RecordError::NotSonopeen { path: path.clone(), why })?;
+        let (metadata, attachments) = read_metadata(&map).map_err(|why| RecordError::NotSonopeen { path: path.clone(), why })?;
         let version: u32 = metadata
             .get("format_version")
             .and_then(|v| v.parse().ok())
@@ -116,10 +120,23 @@ impl Recording {
         let toml = metadata
             .get("config_toml")
             .ok_or_else(|| RecordError::NotSonopeen { path: path.clone(), why: "no configuration in its metadata".into() })?;
-        let config = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
+        // The parts' placed meshes travel as attachments `parts/k.mesh` (format 2).
+        let parts = sonopeen_config::parse(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
+            .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?
+            .parts
+            .len();
+        let mut meshes = Vec::with_capacity(parts);
+        for k in 0..parts {
+            let name = mesh_attachment_name(k);
+            let data = attachments
+                .get(&name)
+                .ok_or_else(|| RecordError::BadConfig { path: path.clone(), why: format!("part {k}'s mesh, attachment `{name}`, is missing") })?;
+            meshes.push(decode_mesh(data).map_err(|e| RecordError::Corrupt { path: path.clone(), why: format!("attachment `{name}`: {e}") })?);
+        }
+        let config = sonopeen_config::load_recorded(toml, meshes)
             .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
         let summary = if summary_is_safe(&map) { mcap::Summary::read(&map).ok().flatten() } else { None };
-        Ok(Recording { path, map: Arc::new(map), config, metadata, summary })
+        Ok(Recording { path, map: Arc::new(map), config, metadata, summary, version })
     }
 
     /// The file.
@@ -201,12 +218,13 @@ impl Recording {
         let map = self.map.clone();
         let path = self.path.clone();
         let complete = self.is_complete();
+        let version = self.version;
         let stop = Arc::new(AtomicBool::new(false));
         let stopped = stop.clone();
         let worker = std::thread::spawn(move || {
             let corrupt = |why: String| RecordError::Corrupt { path: path.clone(), why };
             let mut reader = Records::of_file(&map);
-            let mut channels = Channels::default();
+            let mut channels = Channels::new(version);
             loop {
                 if stopped.load(Ordering::Relaxed) {
                     return;
@@ -379,7 +397,7 @@ impl Recording {
     /// A replay of the given chunks, read through the chunk index and decompressed in the
     /// calling thread (so that several replays run side by side).
     fn replay_chunks(&self, summary: &mcap::Summary, tail: Vec<mcap::records::ChunkIndex>) -> Result<Replayer<'_>, RecordError> {
-        let mut channels = Channels::default();
+        let mut channels = Channels::new(self.version);
         for c in summary.channels.values() {
             if let Some(schema) = &c.schema {
                 channels.schemas.insert(schema.id, schema.name.clone());
@@ -435,6 +453,21 @@ impl Recording {
         Ok(Replayer::new(self, Box::new(iter)))
     }
 
+    /// A message as the current format writes it: a version 1 keyframe or statistics
+    /// message is re-encoded with the fifth counter (zero); collision blocks are unchanged.
+    /// So a repacked, repaired or resumed version 1 file is a version 2 file throughout.
+    fn upgraded<'d>(&self, slot: usize, data: &'d [u8]) -> Result<std::borrow::Cow<'d, [u8]>, RecordError> {
+        if self.version >= FORMAT_VERSION || slot == COLLISIONS {
+            return Ok(std::borrow::Cow::Borrowed(data));
+        }
+        Ok(std::borrow::Cow::Owned(if slot == KEYFRAMES {
+            let (h, spheres) = decode_keyframe(data, self.version).map_err(|e| self.corrupt(e))?;
+            encode_keyframe(h.time_s, &h.counters.into(), &spheres)
+        } else {
+            bytemuck::bytes_of(&decode_stats(data, self.version).map_err(|e| self.corrupt(e))?).to_vec()
+        }))
+    }
+
     fn decode_slot(&self, slot: usize, data: Payload) -> Result<Item, RecordError> {
         match slot {
             COLLISIONS => {
@@ -442,7 +475,7 @@ impl Recording {
                 Ok(Item::Block(data))
             }
             KEYFRAMES => {
-                let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+                let (h, spheres) = decode_keyframe(&data, self.version).map_err(|e| self.corrupt(e))?;
                 if spheres.len() != self.config.shot.count as usize {
                     return Err(self.corrupt(format!(
                         "a keyframe holds {} spheres, the configuration {}",
@@ -452,7 +485,7 @@ impl Recording {
                 }
                 Ok(Item::Keyframe(Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
             }
-            _ => Ok(Item::Stats(decode_stats(&data).map_err(|e| self.corrupt(e))?)),
+            _ => Ok(Item::Stats(decode_stats(&data, self.version).map_err(|e| self.corrupt(e))?)),
         }
     }
 
@@ -474,7 +507,8 @@ impl Recording {
 
     /// Counts and times, read in one pass.
     pub fn info(&self) -> Result<RecordingInfo, RecordError> {
-        let mut by_kind = [0u64; 4];
+        let mut by_kind = [0u64; 5];
+        let mut by_part = vec![0u64; self.config.parts.len()];
         let (mut regularised, mut grazing, mut keyframes, mut stats) = (0u64, 0u64, 0u64, 0u64);
         let (mut first, mut last, mut last_key) = (None, None, None);
         for item in self.items() {
@@ -487,6 +521,9 @@ impl Recording {
                         }
                         let k = r.event_kind().ok_or_else(|| self.corrupt(format!("unknown event kind {}", r.kind)))?;
                         by_kind[k as usize] += 1;
+                        if let Some(p) = r.part() {
+                            *by_part.get_mut(p).ok_or_else(|| self.corrupt(format!("an impact names part {p}, which does not exist")))? += 1;
+                        }
                         regularised += (r.flags & FLAG_REGULARISED != 0) as u64;
                         first.get_or_insert(r.time_s);
                         last = Some(r.time_s);
@@ -507,7 +544,12 @@ impl Recording {
             software_version: self.metadata.get("software_version").cloned().unwrap_or_default(),
             format_version: self.metadata["format_version"].parse().unwrap_or(0),
             collisions,
-            by_kind: EventKind::ALL.iter().map(|k| (k.name().to_string(), by_kind[*k as usize])).collect(),
+            by_kind: EventKind::ALL
+                .iter()
+                .chain(if by_part.is_empty() { None } else { Some(&EventKind::Part) })
+                .map(|k| (k.name().to_string(), by_kind[*k as usize]))
+                .collect(),
+            by_part: self.config.parts.iter().zip(&by_part).map(|(p, &n)| (p.name.clone(), n)).collect(),
             regularised,
             grazing,
             keyframes,
@@ -546,7 +588,7 @@ impl Recording {
         let mut n = 0;
         for m in self.raw() {
             let (slot, log, publish, data) = m?;
-            rec.copy(slot, log, publish, &data)?;
+            rec.copy(slot, log, publish, &self.upgraded(slot, &data)?)?;
             n += 1;
         }
         rec.finish()?;
@@ -585,7 +627,7 @@ impl Recording {
         for (k, item) in self.raw().enumerate() {
             let (slot, _, _, data) = item?;
             if slot == KEYFRAMES {
-                let (h, _) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+                let (h, _) = decode_keyframe(&data, self.version).map_err(|e| self.corrupt(e))?;
                 if crate::session::on_grid(h.time_s, delta) {
                     last = Some((k, data));
                 }
@@ -597,11 +639,11 @@ impl Recording {
                 why: "it holds no complete keyframe to resume from; run it again".into(),
             });
         };
-        let (h, spheres) = decode_keyframe(&data).map_err(|e| self.corrupt(e))?;
+        let (h, spheres) = decode_keyframe(&data, self.version).map_err(|e| self.corrupt(e))?;
         let mut rec = Recorder::create(out, &self.config, &self.recorder_options())?;
         for m in self.raw().take(stop + 1) {
             let (slot, log, publish, data) = m?;
-            rec.copy(slot, log, publish, &data)?;
+            rec.copy(slot, log, publish, &self.upgraded(slot, &data)?)?;
         }
         Ok((rec, Keyframe { time: h.time_s, counters: h.counters.into(), spheres }))
     }
@@ -794,9 +836,15 @@ const MAX_CHUNK_BYTES: u64 = 1 << 30;
 struct Channels {
     schemas: std::collections::HashMap<u16, String>,
     slots: std::collections::HashMap<u16, usize>,
+    /// The schema names of the file's format version.
+    expected: [&'static str; 3],
 }
 
 impl Channels {
+    fn new(version: u32) -> Channels {
+        Channels { schemas: Default::default(), slots: Default::default(), expected: schemas(version) }
+    }
+
     /// Registers a schema or channel, or queues a message.
     /// `chunk` is the buffer the record was parsed from, if it came from a chunk: its
     /// message then refers to it rather than being copied.
@@ -813,7 +861,7 @@ impl Channels {
                     STATS_TOPIC => STATS,
                     other => return Err(corrupt_at(path, format!("unknown channel `{other}`"))),
                 };
-                let expected = [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA][slot];
+                let expected = self.expected[slot];
                 match self.schemas.get(&c.schema_id) {
                     Some(name) if name == expected => {}
                     Some(name) => {
@@ -844,19 +892,28 @@ impl Channels {
 }
 
 /// The metadata record named `sonopeen`, which the recorder writes before any message.
-fn read_metadata(map: &[u8]) -> Result<BTreeMap<String, String>, String> {
+fn read_metadata(map: &[u8]) -> Result<(BTreeMap<String, String>, BTreeMap<String, Vec<u8>>), String> {
     if !map.starts_with(mcap::MAGIC) {
         return Err("it does not start with the MCAP magic".into());
     }
+    // The metadata comes first; the parts' meshes follow it, before the first chunk.
+    let mut metadata = None;
+    let mut attachments = BTreeMap::new();
     for record in Records::of_file(map) {
         match record {
-            Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => return Ok(m.metadata),
+            Ok(mcap::records::Record::Metadata(m)) if m.name == METADATA_NAME => metadata = Some(m.metadata),
+            Ok(mcap::records::Record::Attachment { header, data, .. }) => {
+                attachments.insert(header.name, data.into_owned());
+            }
             Ok(mcap::records::Record::Chunk { .. }) | Ok(mcap::records::Record::Message { .. }) => break,
             Ok(_) => {}
+            // Cut off after the metadata: what follows is judged where it is read.
+            Err(_) if metadata.is_some() => break,
             Err(e) => return Err(format!("its start cannot be read ({e})")),
         }
     }
-    Err(format!("no `{METADATA_NAME}` metadata record before its first chunk"))
+    let metadata = metadata.ok_or_else(|| format!("no `{METADATA_NAME}` metadata record before its first chunk"))?;
+    Ok((metadata, attachments))
 }
 
 /// Chunks sorted by their place in the file.
@@ -895,6 +952,10 @@ pub struct ReplayEvent {
     pub v_j_after: [f64; 3],
     /// The sonotrode's velocity at the event (zero for other kinds), m/s.
     pub wall_velocity: f64,
+    /// For a part impact, the contact point on the triangle hit (the point of it closest to
+    /// the centre) and the unit normal from the centre into the part; zero otherwise.
+    pub contact: [f64; 3],
+    pub normal: [f64; 3],
 }
 
 impl ReplayEvent {
@@ -912,8 +973,8 @@ impl ReplayEvent {
             Some(EventKind::SideWall) => (v[0] * r[0] + v[1] * r[1]) / (r[0] * r[0] + r[1] * r[1]).sqrt(),
             Some(EventKind::Cover) => v[2],
             Some(EventKind::Sonotrode) => self.wall_velocity - v[2],
-            // Format 1 has no parts.
-            Some(EventKind::Part) | None => f64::NAN,
+            Some(EventKind::Part) => v[0] * self.normal[0] + v[1] * self.normal[1] + v[2] * self.normal[2],
+            None => f64::NAN,
         }
     }
 }
@@ -967,6 +1028,8 @@ impl<'a> Replayer<'a> {
                 v_i_after: [0.0; 3],
                 v_j_after: [0.0; 3],
                 wall_velocity: 0.0,
+                contact: [0.0; 3],
+                normal: [0.0; 3],
             },
         }
     }
@@ -1099,6 +1162,16 @@ impl<'a> Replayer<'a> {
         if kind == EventKind::Pair && i == j {
             return Err(self.rec.corrupt(format!("a pair event names sphere {i} twice")));
         }
+        let part = match r.part() {
+            Some(k) => {
+                let mesh = &self.rec.config.parts.get(k).ok_or_else(|| self.rec.corrupt(format!("an impact names part {k}, which does not exist")))?.placed;
+                if j as usize >= mesh.triangles.len() {
+                    return Err(self.rec.corrupt(format!("an impact names triangle {j} of part {k}, which has {}", mesh.triangles.len())));
+                }
+                Some(mesh.clone())
+            }
+            None => None,
+        };
         let t = r.time_s;
         if !(t >= self.time) || !t.is_finite() {
             return Err(self.rec.corrupt(format!("an event at t = {t} s follows one at {} s", self.time)));
@@ -1127,9 +1200,20 @@ impl<'a> Replayer<'a> {
             *sj = LazyState { r: r_j, v: v_j_after, t, last_collision: last(sj), sliding: r.flags & FLAG_SLIDING_J != 0 };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
+        // The contact as the engine found it: the closest point of the triangle to the centre.
+        let (contact, normal) = match part {
+            Some(mesh) => {
+                let q = mesh.triangle(j).closest_point(r_i);
+                let d = [q[0] - r_i[0], q[1] - r_i[1], q[2] - r_i[2]];
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                (q, d.map(|x| x / len))
+            }
+            None => ([0.0; 3], [0.0; 3]),
+        };
         self.time = t;
         let c = &mut self.current;
         c.record = r;
+        (c.contact, c.normal) = (contact, normal);
         (c.r_i, c.r_j, c.v_i_before, c.v_j_before, c.v_i_after, c.v_j_after, c.wall_velocity) =
             (r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity);
         Ok(())

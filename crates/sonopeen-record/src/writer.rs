@@ -60,11 +60,6 @@ pub enum WriteError {
     Mcap { path: PathBuf, reason: mcap::McapError },
     #[error("invalid recorder option `{field}` = {value}: {allowed}")]
     Option { field: &'static str, value: String, allowed: String },
-    #[error(
-        "cannot record {path}: the configuration has {parts} part(s), and recording format {FORMAT_VERSION} has no \
-         place for a part's mesh or its impacts; run it through the engine's library with a sink of your own"
-    )]
-    Parts { path: PathBuf, parts: usize },
 }
 
 /// Simulated time in integer nanoseconds, MCAP's clock.
@@ -113,9 +108,6 @@ impl Recorder {
     /// Creates `path` (replacing any file there) and writes the header, the channel
     /// schemas and the configuration.
     pub fn create(path: &Path, config: &Config, options: &RecorderOptions) -> Result<Recorder, WriteError> {
-        if !config.parts.is_empty() {
-            return Err(WriteError::Parts { path: path.to_path_buf(), parts: config.parts.len() });
-        }
         let span = config.run.warmup_s + config.run.duration_s;
         for (field, value) in [("keyframe_interval_s", options.keyframe_interval_s), ("stats_interval_s", options.stats_interval_s)] {
             if !(value.is_finite() && value > 0.0) {
@@ -162,6 +154,18 @@ impl Recorder {
         metadata.insert("compression_level".to_string(), options.compression_level.to_string());
         metadata.insert("compression_threads".to_string(), options.compression_threads.to_string());
         writer.write_metadata(&Metadata { name: METADATA_NAME.to_string(), metadata }).map_err(mcap_err.clone())?;
+        // Each part's placed triangles, exactly as the engine uses them, before the first
+        // chunk: a replay, an analysis or a resume needs no mesh file.
+        for (k, part) in config.parts.iter().enumerate() {
+            let attachment = mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: mesh_attachment_name(k),
+                media_type: MESH_MEDIA_TYPE.to_string(),
+                data: std::borrow::Cow::Owned(encode_mesh(&part.placed)),
+            };
+            writer.attach(&attachment).map_err(mcap_err.clone())?;
+        }
         let mut channels = [0u16; 3];
         for (slot, (topic, schema, text)) in [
             (COLLISIONS_TOPIC, COLLISIONS_SCHEMA, COLLISIONS_SCHEMA_TEXT),

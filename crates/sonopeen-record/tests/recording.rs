@@ -223,12 +223,12 @@ fn bad_files_give_clear_errors_and_never_panic() {
     let path = temp("future.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
     let mut meta = std::collections::BTreeMap::new();
-    meta.insert("format_version".to_string(), "2".to_string());
+    meta.insert("format_version".to_string(), "3".to_string());
     w.write_metadata(&mcap::records::Metadata { name: "sonopeen".into(), metadata: meta }).unwrap();
     w.finish().unwrap();
     drop(w);
     let e = Recording::open(&path).err().unwrap();
-    assert!(matches!(e, RecordError::FutureVersion { found: 2, .. }), "{e}");
+    assert!(matches!(e, RecordError::FutureVersion { found: 3, .. }), "{e}");
     assert!(e.to_string().contains("upgrade sonopeen"));
 
     // A short attachment record, on which mcap 0.26's record parser panics (a slice
@@ -340,4 +340,93 @@ fn uncompressed_recordings_hold_the_same_events_and_resume_bit_for_bit() {
     drop(b);
     session::resume(&cut, 0.01, &mut ()).unwrap();
     assert!(std::fs::read(&cut).unwrap() == whole, "the resumed uncompressed file differs");
+}
+
+/// A version 1 recording, written by the format 1 writer (sonopeen before parts, commit
+/// 68d5e4e: `sonopeen run --preset table1-n200 --set run.warmup_s=0.05 --duration 0.1
+/// --keyframe-interval 0.05`), still reads, replays and analyses as before.
+#[test]
+fn a_version_1_recording_still_reads_and_replays_exactly() {
+    let v1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/v1-table1-n200.mcap");
+    let rec = Recording::open(&v1).unwrap();
+    assert_eq!(rec.info().unwrap().format_version, 1);
+    assert!(rec.config().parts.is_empty());
+    // The replay equals the current engine's run of the recorded configuration, event for
+    // event (the engine's chamber is unchanged by format 2).
+    let mut sim = Simulation::new(rec.config()).unwrap();
+    let mut engine: Vec<Collision> = Vec::new();
+    sim.run_until(0.15, &mut engine).unwrap();
+    let mut keyframes = 0;
+    let mut mismatches = 0;
+    let replayed: Vec<_> = rec
+        .replay()
+        .on_keyframe(|k, replayed| {
+            keyframes += 1;
+            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
+        })
+        .map(|e| e.unwrap())
+        .collect();
+    assert_eq!(replayed.len(), engine.len());
+    for (r, e) in replayed.iter().zip(&engine) {
+        assert_eq!(r.record.time_s.to_bits(), e.time.to_bits());
+        assert_eq!((r.r_i, r.v_i_after), (e.after_i.r, e.after_i.v));
+    }
+    assert!(keyframes >= 2 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
+    let last = rec.keyframes().last().unwrap().unwrap();
+    assert_eq!(last.counters.total(), engine.len() as u64);
+    // Repacked, it becomes a version 2 file with the same events.
+    let out = temp("v1-repacked.mcap");
+    rec.repack_to(&out, true, 3).unwrap();
+    let v2 = Recording::open(&out).unwrap();
+    assert_eq!(v2.info().unwrap().format_version, 2);
+    let again: Vec<_> = v2.replay().map(|e| e.unwrap()).collect();
+    assert_eq!(again, replayed);
+    assert_eq!(v2.keyframes().last().unwrap().unwrap().counters, last.counters);
+}
+
+/// The pin preset (a 10 752-triangle part hanging from the cover) recorded for a short while.
+fn pin_config() -> Config {
+    config("table1-n1000-pin", 0.1)
+}
+
+#[test]
+fn a_recording_with_a_part_carries_its_mesh_and_replays_its_impacts_exactly() {
+    let cfg = pin_config();
+    let path = record(&cfg, "pin.mcap");
+    let rec = Recording::open(&path).unwrap();
+    assert_eq!(rec.config(), &cfg, "the recorded configuration, meshes included, is the one run");
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let mut engine: Vec<Collision> = Vec::new();
+    sim.run_until(0.2, &mut engine).unwrap();
+    let mut mismatches = 0;
+    let replayed: Vec<_> = rec
+        .replay()
+        .on_keyframe(|k, replayed| mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count())
+        .map(|e| e.unwrap())
+        .collect();
+    assert_eq!(replayed.len(), engine.len());
+    let mut hits = 0;
+    for (r, e) in replayed.iter().zip(&engine) {
+        assert_eq!(r.record.time_s.to_bits(), e.time.to_bits());
+        assert_eq!((r.r_i, r.v_i_before, r.v_i_after), (e.after_i.r, e.v_i_before, e.after_i.v));
+        if e.kind == EventKind::Part {
+            hits += 1;
+            assert_eq!((r.record.part(), r.record.j), (Some(e.part as usize), e.triangle));
+            assert_eq!(r.normal, e.normal, "the replay finds the engine's contact normal");
+            assert_eq!(r.normal_speed().to_bits(), e.normal_speed().to_bits());
+            let foot = [r.r_i[0] + 0.0015 * r.normal[0], r.r_i[1] + 0.0015 * r.normal[1], r.r_i[2] + 0.0015 * r.normal[2]];
+            assert!((0..3).all(|a| (foot[a] - r.contact[a]).abs() < 1e-9), "the contact is σ/2 along the normal");
+        }
+    }
+    assert!(hits > 50, "{hits} impacts on the pin");
+    assert_eq!(mismatches, 0);
+    let last = rec.keyframes().last().unwrap().unwrap();
+    assert_eq!(last.counters.of(EventKind::Part), hits);
+    // Cut off and resumed, it is the uninterrupted file byte for byte: the mesh comes from
+    // the recording, not from the file system.
+    let whole = std::fs::read(&path).unwrap();
+    let cut = temp("pin-cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() * 2 / 3]).unwrap();
+    session::resume(&cut, 0.01, &mut ()).unwrap();
+    assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
 }

@@ -1,0 +1,261 @@
+//! Impacts on the parts: for every triangle of a part's mesh, how often it is hit per unit
+//! area and time, and how hard; and per part, the distributions of the normal impact speed
+//! and of the impact angle.
+//!
+//! The density on triangle k over a window of T seconds is n_k = N_k / (A_k T) impacts
+//! mm⁻² s⁻¹, with the Poisson error √N_k / (A_k T). Like the cover's N(R), the counts are
+//! folded chunk by chunk from the part-impacts table ([`crate::tables::ImpactRows::take_parts`]):
+//! Polars filters each part's rows, and the triangle index is the bin of the sums.
+
+use crate::analyses::{fold_bins_by, Distribution};
+use crate::tables::AnalysisError;
+use polars::prelude::*;
+use serde::Serialize;
+use sonopeen_geometry::TriMesh;
+use std::sync::Arc;
+
+/// One part's impacts, triangle by triangle.
+#[derive(Clone, Debug, Serialize)]
+pub struct PartImpacts {
+    pub name: String,
+    /// Index of the part in the configuration.
+    pub index: u32,
+    /// Per triangle: area (mm²), centroid (mm) and outward unit normal.
+    pub area_mm2: Vec<f64>,
+    pub centroid_mm: Vec<[f64; 3]>,
+    pub normal: Vec<[f64; 3]>,
+    /// Per triangle: impacts, Σ v_n (m/s), Σ v_n² (m²/s²), Σ kinetic energy at impact (J).
+    pub impacts: Vec<f64>,
+    pub sum_v_normal: Vec<f64>,
+    pub sum_v_normal2: Vec<f64>,
+    pub sum_energy_j: Vec<f64>,
+    /// Over the whole part.
+    pub v_normal: Distribution,
+    pub angle: Distribution,
+    /// The window's duration, s (what the recording covers of it).
+    pub duration_s: f64,
+    #[serde(skip)]
+    pub mesh: Arc<TriMesh>,
+}
+
+impl PartImpacts {
+    /// Empty sums for part `index` of the configuration, over a window of `duration_s`.
+    pub fn new(part: &sonopeen_engine::Part, index: u32, duration_s: f64, speed_bin_m_s: f64, angle_bin_deg: f64) -> PartImpacts {
+        let mesh = part.placed.clone();
+        let n = mesh.triangles.len();
+        let (mut area_mm2, mut centroid_mm, mut normal) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let t = mesh.triangle(k);
+            area_mm2.push(t.area() * 1e6);
+            centroid_mm.push([0, 1, 2].map(|a| 1e3 * (t.a[a] + t.b[a] + t.c[a]) / 3.0));
+            normal.push(t.normal());
+        }
+        PartImpacts {
+            name: part.name.clone(),
+            index,
+            area_mm2,
+            centroid_mm,
+            normal,
+            impacts: vec![0.0; n],
+            sum_v_normal: vec![0.0; n],
+            sum_v_normal2: vec![0.0; n],
+            sum_energy_j: vec![0.0; n],
+            v_normal: Distribution::new(&format!("normal impact speed on {}, m/s", part.name), 0.0, 10.0, speed_bin_m_s),
+            angle: Distribution::new(&format!("impact angle on {}, deg", part.name), 0.0, 90.0, angle_bin_deg),
+            duration_s,
+            mesh,
+        }
+    }
+
+    /// Folds a chunk of the part-impacts table (its rows of this part).
+    pub fn add(&mut self, df: &DataFrame) -> Result<(), AnalysisError> {
+        let mine = df.clone().lazy().filter(col("part").eq(lit(self.index))).collect()?;
+        if mine.height() == 0 {
+            return Ok(());
+        }
+        let vn: Vec<f64> = mine.column("v_normal_m_s")?.f64()?.into_no_null_iter().collect();
+        let ke: Vec<f64> = mine.column("kinetic_energy_j")?.f64()?.into_no_null_iter().collect();
+        let n = self.impacts.len();
+        let (impacts, s1, s2, se) = (&mut self.impacts, &mut self.sum_v_normal, &mut self.sum_v_normal2, &mut self.sum_energy_j);
+        fold_bins_by(&mine, "triangle", n, |k, row| {
+            impacts[k] += 1.0;
+            s1[k] += vn[row];
+            s2[k] += vn[row] * vn[row];
+            se[k] += ke[row];
+        })?;
+        self.v_normal.add(&mine, lit(true), col("v_normal_m_s"))?;
+        self.angle.add(&mine, lit(true), col("angle_deg"))
+    }
+
+    /// Adds another partial's sums (same part).
+    pub fn merge(&mut self, o: &PartImpacts) {
+        for (a, b) in [(&mut self.impacts, &o.impacts), (&mut self.sum_v_normal, &o.sum_v_normal), (&mut self.sum_v_normal2, &o.sum_v_normal2), (&mut self.sum_energy_j, &o.sum_energy_j)] {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+        self.v_normal.merge(&o.v_normal);
+        self.angle.merge(&o.angle);
+    }
+
+    /// Normalises the distributions.
+    pub fn finish(&mut self) {
+        self.v_normal.finish();
+        self.angle.finish();
+    }
+
+    /// Impact density on each triangle, mm⁻² s⁻¹, and its Poisson error.
+    pub fn density(&self) -> (Vec<f64>, Vec<f64>) {
+        let t = self.duration_s;
+        self.impacts.iter().zip(&self.area_mm2).map(|(&c, &a)| (c / (a * t), c.sqrt() / (a * t))).unzip()
+    }
+
+    /// The density smoothed over a disc of `radius_mm` on the surface: for each triangle,
+    /// the impacts on every triangle whose centroid lies within the radius of its centroid,
+    /// over their total area and the window, N / (A T). Single triangles of a fine mesh
+    /// are hit too rarely for their own Poisson noise to leave a readable map; the disc
+    /// trades resolution for counts.
+    pub fn smoothed_density(&self, radius_mm: f64) -> Vec<f64> {
+        let cell = radius_mm.max(1e-9);
+        let key = |c: &[f64; 3]| c.map(|x| (x / cell).floor() as i64);
+        let mut buckets: std::collections::HashMap<[i64; 3], Vec<usize>> = std::collections::HashMap::new();
+        for (k, c) in self.centroid_mm.iter().enumerate() {
+            buckets.entry(key(c)).or_default().push(k);
+        }
+        let r2 = radius_mm * radius_mm;
+        self.centroid_mm
+            .iter()
+            .map(|c| {
+                let b = key(c);
+                let (mut n, mut a) = (0.0, 0.0);
+                for dz in -1..=1 {
+                    for dy in -1..=1 {
+                        for dx in -1..=1 {
+                            for &j in buckets.get(&[b[0] + dx, b[1] + dy, b[2] + dz]).into_iter().flatten() {
+                                let d = self.centroid_mm[j];
+                                if (d[0] - c[0]).powi(2) + (d[1] - c[1]).powi(2) + (d[2] - c[2]).powi(2) <= r2 {
+                                    n += self.impacts[j];
+                                    a += self.area_mm2[j];
+                                }
+                            }
+                        }
+                    }
+                }
+                n / (a * self.duration_s)
+            })
+            .collect()
+    }
+
+    /// Total impacts on the part.
+    pub fn total(&self) -> f64 {
+        self.impacts.iter().sum()
+    }
+
+    /// The part's area, mm².
+    pub fn area_mm2(&self) -> f64 {
+        self.area_mm2.iter().sum()
+    }
+
+    /// The triangle table: one row per triangle, with its geometry, impacts, density and
+    /// error, and the mean normal impact speed and energy of its impacts (NaN where none).
+    pub fn table(&self) -> PolarsResult<DataFrame> {
+        let (density, error) = self.density();
+        let mean = |s: &[f64]| s.iter().zip(&self.impacts).map(|(s, &c)| if c > 0.0 { s / c } else { f64::NAN }).collect::<Vec<_>>();
+        let axis = |v: &[[f64; 3]], a: usize| v.iter().map(|p| p[a]).collect::<Vec<_>>();
+        DataFrame::new_infer_height(vec![
+            Column::new("triangle".into(), (0..self.impacts.len() as u32).collect::<Vec<_>>()),
+            Column::new("area_mm2".into(), self.area_mm2.clone()),
+            Column::new("centroid_x_mm".into(), axis(&self.centroid_mm, 0)),
+            Column::new("centroid_y_mm".into(), axis(&self.centroid_mm, 1)),
+            Column::new("centroid_z_mm".into(), axis(&self.centroid_mm, 2)),
+            Column::new("normal_x".into(), axis(&self.normal, 0)),
+            Column::new("normal_y".into(), axis(&self.normal, 1)),
+            Column::new("normal_z".into(), axis(&self.normal, 2)),
+            Column::new("impacts".into(), self.impacts.clone()),
+            Column::new("density_per_mm2_s".into(), density),
+            Column::new("error_per_mm2_s".into(), error),
+            Column::new("density_1mm_per_mm2_s".into(), self.smoothed_density(1.0)),
+            Column::new("mean_v_normal_m_s".into(), mean(&self.sum_v_normal)),
+            Column::new("mean_energy_j".into(), mean(&self.sum_energy_j)),
+        ])
+    }
+
+    /// Writes the part's mesh with its per-triangle fields as a legacy VTK polydata file
+    /// (binary, by `vtkio`), which ParaView opens: CELL_DATA `impacts`,
+    /// `density_per_mm2_s`, `error_per_mm2_s`, `density_1mm_per_mm2_s` (smoothed over a
+    /// 1 mm disc), `mean_v_normal_m_s`, `mean_energy_j`;
+    /// coordinates in mm.
+    pub fn write_vtk(&self, path: &std::path::Path) -> Result<(), AnalysisError> {
+        use vtkio::model::*;
+        let (density, error) = self.density();
+        let mean = |s: &[f64]| s.iter().zip(&self.impacts).map(|(s, &c)| if c > 0.0 { s / c } else { f64::NAN }).collect::<Vec<f64>>();
+        let points: Vec<f64> = self.mesh.vertices.iter().flat_map(|v| v.map(|x| 1e3 * x)).collect();
+        let vertices: Vec<u32> = self.mesh.triangles.iter().flat_map(|t| [3, t[0], t[1], t[2]]).collect();
+        let cell = |name: &str, v: Vec<f64>| Attribute::scalars(name, 1).with_data(v);
+        let vtk = Vtk {
+            version: Version::new_legacy(4, 2),
+            title: format!("sonopeen: impacts on part {}, mm", self.name),
+            byte_order: ByteOrder::BigEndian,
+            file_path: None,
+            data: DataSet::inline(PolyDataPiece {
+                points: points.into(),
+                polys: Some(VertexNumbers::Legacy { num_cells: self.mesh.triangles.len() as u32, vertices }),
+                data: Attributes {
+                    point: vec![],
+                    cell: vec![
+                        cell("impacts", self.impacts.clone()),
+                        cell("density_per_mm2_s", density),
+                        cell("error_per_mm2_s", error),
+                        cell("density_1mm_per_mm2_s", self.smoothed_density(1.0)),
+                        cell("mean_v_normal_m_s", mean(&self.sum_v_normal)),
+                        cell("mean_energy_j", mean(&self.sum_energy_j)),
+                    ],
+                },
+                ..Default::default()
+            }),
+        };
+        vtk.export(path).map_err(|e| AnalysisError::Write { path: path.to_path_buf(), why: e.to_string() })
+    }
+
+    /// The headline numbers of the part.
+    pub fn headline(&self) -> PartHeadline {
+        let (density, _) = self.density();
+        let total = self.total();
+        let area = self.area_mm2();
+        let mean = total / (area * self.duration_s);
+        // Area-weighted spread of the density over the surface: its uniformity.
+        let var = density.iter().zip(&self.area_mm2).map(|(d, a)| a * (d - mean).powi(2)).sum::<f64>() / area;
+        let hit = self.impacts.iter().zip(&self.area_mm2).filter(|(c, _)| **c > 0.0).map(|(_, a)| a).sum::<f64>();
+        PartHeadline {
+            name: self.name.clone(),
+            triangles: self.impacts.len(),
+            area_mm2: area,
+            impacts: total as u64,
+            mean_density_per_mm2_s: mean,
+            mean_density_err_per_mm2_s: total.sqrt() / (area * self.duration_s),
+            density_cv: var.sqrt() / mean,
+            area_hit_fraction: hit / area,
+            mean_v_normal_m_s: self.v_normal.mean,
+            mean_angle_deg: self.angle.mean,
+        }
+    }
+}
+
+/// What a summary says of a part.
+#[derive(Clone, Debug, Serialize)]
+pub struct PartHeadline {
+    pub name: String,
+    pub triangles: usize,
+    pub area_mm2: f64,
+    pub impacts: u64,
+    /// Impacts per mm² and second over the whole part, with its Poisson error.
+    pub mean_density_per_mm2_s: f64,
+    pub mean_density_err_per_mm2_s: f64,
+    /// Coefficient of variation of the triangles' densities, weighted by area (0: uniform;
+    /// includes the Poisson noise of each triangle).
+    pub density_cv: f64,
+    /// Share of the part's area whose triangles were hit at least once in the window.
+    pub area_hit_fraction: f64,
+    pub mean_v_normal_m_s: f64,
+    pub mean_angle_deg: f64,
+}
