@@ -203,3 +203,47 @@ fn parts_that_do_not_fit_are_refused_by_name() {
     config.parts = vec![part("a", meshes::cuboid([0.0, 0.0, 0.01], [0.005, 0.005, 0.02]))];
     assert!(Simulation::new(&config).err().unwrap().to_string().contains("chamber"));
 }
+
+#[test]
+fn bad_mesh_files_are_refused_naming_the_part_the_file_and_the_problem() {
+    let dir = std::env::temp_dir().join(format!("sonopeen-bad-meshes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let pin = std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../data/meshes/pin.stl")).unwrap();
+    std::fs::write(dir.join("empty.stl"), b"").unwrap();
+    std::fs::write(dir.join("cut.stl"), &pin[..pin.len() / 2]).unwrap();
+    std::fs::write(dir.join("words.obj"), b"this is not a mesh\n").unwrap();
+    std::fs::write(dir.join("flat.obj"), b"v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n").unwrap();
+    std::fs::write(dir.join("pin.stl"), &pin).unwrap();
+    std::fs::write(dir.join("pin.txt"), &pin).unwrap();
+    let preset = sonopeen_config::preset("table1-n1000-pin").unwrap().toml;
+    let load = |mesh: &str, extra: &str| {
+        let toml = preset.replace("mesh = \"../meshes/pin.stl\"", &format!("mesh = {mesh:?}{extra}"));
+        let path = dir.join("case.toml");
+        std::fs::write(&path, toml).unwrap();
+        sonopeen_config::load(sonopeen_config::Source::File(&path), &[]).err().map(|e| e.to_string()).unwrap_or_default()
+    };
+    for (mesh, extra, says) in [
+        ("missing.stl", "", "cannot read"),
+        ("empty.stl", "", "the file is empty"),
+        ("cut.stl", "", "not a readable STL file"),
+        ("words.obj", "", "the OBJ file has no faces"),
+        ("flat.obj", "", "triangle 0 is degenerate"),
+        ("pin.stl", "\nmesh_sha256 = \"00\"", "SHA-256"),
+        ("pin.txt", "", "STL (.stl) or Wavefront OBJ"),
+    ] {
+        let m = load(mesh, extra);
+        assert!(m.contains("parts[0].mesh") && m.contains(mesh) && m.contains(says), "{mesh}: {m}");
+    }
+    // The pin read in metres is 25 m tall: larger than the chamber.
+    let m = load("pin.stl", "").is_empty();
+    assert!(m, "the pin itself loads");
+    let toml = preset.replace("mesh = \"../meshes/pin.stl\"", "mesh = \"pin.stl\"").replace("unit = \"mm\"", "unit = \"m\"");
+    std::fs::write(dir.join("metres.toml"), toml).unwrap();
+    let m = sonopeen_config::load(sonopeen_config::Source::File(&dir.join("metres.toml")), &[]).unwrap_err().to_string();
+    assert!(m.contains("parts[0].mesh") && m.contains("larger than the chamber") && m.contains("unit"), "{m}");
+    // A part lowered into the sonotrode's band.
+    let toml = preset.replace("mesh = \"../meshes/pin.stl\"", "mesh = \"pin.stl\"").replace("translate_m = [0.0, 0.0, 0.015]", "translate_m = [0.0, 0.0, 0.0]");
+    std::fs::write(dir.join("low.toml"), toml).unwrap();
+    let m = sonopeen_config::load(sonopeen_config::Source::File(&dir.join("low.toml")), &[]).unwrap_err().to_string();
+    assert!(m.contains("parts[0].mesh") && m.contains("sonotrode sweeps"), "{m}");
+}

@@ -24,8 +24,11 @@ pub struct PartImpacts {
     pub area_mm2: Vec<f64>,
     pub centroid_mm: Vec<[f64; 3]>,
     pub normal: Vec<[f64; 3]>,
-    /// Per triangle: impacts, Σ v_n (m/s), Σ v_n² (m²/s²), Σ kinetic energy at impact (J).
+    /// Per triangle: impacts (on it, or on the edges and vertices it reports: each edge and
+    /// vertex is reported by one triangle that holds it), those inside the triangle (on its
+    /// face), Σ v_n (m/s), Σ v_n² (m²/s²), Σ kinetic energy at impact (J).
     pub impacts: Vec<f64>,
+    pub face_impacts: Vec<f64>,
     pub sum_v_normal: Vec<f64>,
     pub sum_v_normal2: Vec<f64>,
     pub sum_energy_j: Vec<f64>,
@@ -57,6 +60,7 @@ impl PartImpacts {
             centroid_mm,
             normal,
             impacts: vec![0.0; n],
+            face_impacts: vec![0.0; n],
             sum_v_normal: vec![0.0; n],
             sum_v_normal2: vec![0.0; n],
             sum_energy_j: vec![0.0; n],
@@ -69,16 +73,18 @@ impl PartImpacts {
 
     /// Folds a chunk of the part-impacts table (its rows of this part).
     pub fn add(&mut self, df: &DataFrame) -> Result<(), AnalysisError> {
-        let mine = df.clone().lazy().filter(col("part").eq(lit(self.index))).collect()?;
+        let mine = df.clone().lazy().filter(col("part").eq(lit(self.index))).with_column(col("on_face").cast(DataType::Float64).alias("on_face_f64")).collect()?;
         if mine.height() == 0 {
             return Ok(());
         }
         let vn: Vec<f64> = mine.column("v_normal_m_s")?.f64()?.into_no_null_iter().collect();
         let ke: Vec<f64> = mine.column("kinetic_energy_j")?.f64()?.into_no_null_iter().collect();
+        let on_face: Vec<f64> = mine.column("on_face_f64")?.f64()?.into_no_null_iter().collect();
         let n = self.impacts.len();
-        let (impacts, s1, s2, se) = (&mut self.impacts, &mut self.sum_v_normal, &mut self.sum_v_normal2, &mut self.sum_energy_j);
+        let (impacts, face, s1, s2, se) = (&mut self.impacts, &mut self.face_impacts, &mut self.sum_v_normal, &mut self.sum_v_normal2, &mut self.sum_energy_j);
         fold_bins_by(&mine, "triangle", n, |k, row| {
             impacts[k] += 1.0;
+            face[k] += on_face[row];
             s1[k] += vn[row];
             s2[k] += vn[row] * vn[row];
             se[k] += ke[row];
@@ -89,7 +95,7 @@ impl PartImpacts {
 
     /// Adds another partial's sums (same part).
     pub fn merge(&mut self, o: &PartImpacts) {
-        for (a, b) in [(&mut self.impacts, &o.impacts), (&mut self.sum_v_normal, &o.sum_v_normal), (&mut self.sum_v_normal2, &o.sum_v_normal2), (&mut self.sum_energy_j, &o.sum_energy_j)] {
+        for (a, b) in [(&mut self.impacts, &o.impacts), (&mut self.face_impacts, &o.face_impacts), (&mut self.sum_v_normal, &o.sum_v_normal), (&mut self.sum_v_normal2, &o.sum_v_normal2), (&mut self.sum_energy_j, &o.sum_energy_j)] {
             for (x, y) in a.iter_mut().zip(b) {
                 *x += y;
             }
@@ -172,6 +178,7 @@ impl PartImpacts {
             Column::new("normal_y".into(), axis(&self.normal, 1)),
             Column::new("normal_z".into(), axis(&self.normal, 2)),
             Column::new("impacts".into(), self.impacts.clone()),
+            Column::new("face_impacts".into(), self.face_impacts.clone()),
             Column::new("density_per_mm2_s".into(), density),
             Column::new("error_per_mm2_s".into(), error),
             Column::new("density_1mm_per_mm2_s".into(), self.smoothed_density(1.0)),
@@ -234,6 +241,7 @@ impl PartImpacts {
             mean_density_per_mm2_s: mean,
             mean_density_err_per_mm2_s: total.sqrt() / (area * self.duration_s),
             density_cv: var.sqrt() / mean,
+            face_impacts: self.face_impacts.iter().sum::<f64>() as u64,
             area_hit_fraction: hit / area,
             mean_v_normal_m_s: self.v_normal.mean,
             mean_angle_deg: self.angle.mean,
@@ -248,6 +256,9 @@ pub struct PartHeadline {
     pub triangles: usize,
     pub area_mm2: f64,
     pub impacts: u64,
+    /// Of those, the ones inside a triangle (the rest are on edges and vertices: on a sharp
+    /// corner the centres meet the part on a surface larger than the part's own).
+    pub face_impacts: u64,
     /// Impacts per mm² and second over the whole part, with its Poisson error.
     pub mean_density_per_mm2_s: f64,
     pub mean_density_err_per_mm2_s: f64,

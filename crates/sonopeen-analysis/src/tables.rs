@@ -149,6 +149,7 @@ struct PartColumns {
     v_normal_m_s: Vec<f64>,
     angle_deg: Vec<f64>,
     kinetic_energy_j: Vec<f64>,
+    on_face: Vec<bool>,
 }
 
 impl PartColumns {
@@ -161,8 +162,20 @@ impl PartColumns {
             f64_column("v_normal_m_s", c.v_normal_m_s),
             f64_column("angle_deg", c.angle_deg),
             f64_column("kinetic_energy_j", c.kinetic_energy_j),
+            Column::new("on_face".into(), c.on_face),
         ])
     }
+}
+
+/// Whether a contact point lies inside its triangle rather than on an edge or a vertex:
+/// each barycentric coordinate, λ_a = ((b − q) × (c − q)) · n / |n|² and its cyclic
+/// versions with n = (b − a) × (c − a), exceeds 10⁻⁹.
+fn inside_triangle(t: &sonopeen_geometry::sphere_triangle::Triangle, q: [f64; 3]) -> bool {
+    use sonopeen_geometry::vector::{cross, dot, sub};
+    let n = t.scaled_normal();
+    let nn = dot(n, n);
+    let [a, b, c] = t.vertices();
+    [(b, c), (c, a), (a, b)].iter().all(|&(u, v)| dot(cross(sub(u, q), sub(v, q)), n) / nn > 1e-9)
 }
 
 /// A column that takes the vector over, without a copy.
@@ -203,6 +216,8 @@ pub struct ImpactRows {
     impacts: u64,
     cols: ImpactColumns,
     parts: PartColumns,
+    /// The parts' placed meshes, to tell face impacts from edge and vertex ones.
+    meshes: Vec<std::sync::Arc<sonopeen_geometry::TriMesh>>,
 }
 
 impl ImpactRows {
@@ -216,6 +231,7 @@ impl ImpactRows {
             impacts: 0,
             cols: ImpactColumns::default(),
             parts: PartColumns::default(),
+            meshes: rec.config().parts.iter().map(|p| p.placed.clone()).collect(),
         }
     }
 
@@ -305,6 +321,7 @@ impl ImpactRows {
             p.v_normal_m_s.push(vn);
             p.angle_deg.push(vt.atan2(vn).to_degrees());
             p.kinetic_energy_j.push(kinetic_energy);
+            p.on_face.push(inside_triangle(&self.meshes[part].triangle(e.record.j as usize), e.contact));
             if !self.full {
                 return;
             }
@@ -334,7 +351,8 @@ impl ImpactRows {
     }
 
     /// The part-impact rows so far (columns `time_s`, `part`, `triangle`, `v_normal_m_s`,
-    /// `angle_deg`, `kinetic_energy_j`); that builder starts again empty.
+    /// `angle_deg`, `kinetic_energy_j`, `on_face`: the contact lies inside the triangle, not
+    /// on one of its edges or vertices); that builder starts again empty.
     pub fn take_parts(&mut self) -> PolarsResult<DataFrame> {
         self.parts.take()
     }

@@ -420,3 +420,125 @@ fn the_analysis_folds_what_the_exported_tables_hold() {
     angles.add(&impacts, col("wall").eq(lit("cover")), col("angle_deg")).unwrap();
     assert_eq!(angles.counts, a.angle_cover.counts);
 }
+
+/// The closed cube [−a/2, a/2]² × [z0, z0 + a] as an ASCII STL file (mm), normals outwards.
+fn cube_stl(a: f64, z0: f64) -> String {
+    let h = a / 2.0;
+    let v = |k: usize| [if k & 1 == 0 { -h } else { h }, if k & 2 == 0 { -h } else { h }, if k & 4 == 0 { z0 } else { z0 + a }];
+    let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+    let mut s = String::from("solid cube\n");
+    for q in quads {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            s.push_str("  facet normal 0 0 0\n    outer loop\n");
+            for k in t {
+                let p = v(k);
+                s.push_str(&format!("      vertex {} {} {}\n", p[0], p[1], p[2]));
+            }
+            s.push_str("    endloop\n  endfacet\n");
+        }
+    }
+    s + "endsolid cube\n"
+}
+
+#[test]
+fn an_equilibrium_gas_hits_every_face_of_a_part_as_kinetic_theory_says() {
+    // The effusion gas of the cover test around a 10 mm cube (an STL file, read through the
+    // configuration): on each face the impact density is n_c v̄/4, with n the number
+    // density over the volume the centres can reach (the cylinder of radius R − σ/2 and
+    // height H − σ, less the cube grown by ρ = σ/2: a³ + 6a²ρ + 3πaρ² + 4πρ³/3), the
+    // normal speeds have mean √(π kT/2m) and the angles the density sin 2θ.
+    let dir = temp("cube-part");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a_mm, z0_mm) = (10.0, 15.0);
+    std::fs::write(dir.join("cube.stl"), cube_stl(a_mm, z0_mm)).unwrap();
+    let toml = r#"
+[domain]
+kind = "chamber"
+radius_m = 0.035
+height_m = 0.040
+[shot]
+count = 100
+diameter_m = 0.003
+[gravity]
+g_m_s2 = 0.0
+[sonotrode]
+amplitude_m = 0.0
+frequency_hz = 20000.0
+[restitution]
+pair = { law = "constant", c = 1.0 }
+side_wall = { law = "constant", c = 1.0 }
+cover = { law = "constant", c = 1.0 }
+sonotrode = { law = "constant", c = 1.0 }
+[collapse]
+tc_s = 0.0
+[initial]
+rms_speed_m_s = 1.0
+[run]
+seed = 13
+duration_s = 20.0
+warmup_s = 1.0
+[[parts]]
+name = "cube"
+mesh = "cube.stl"
+unit = "mm"
+restitution = { law = "constant", c = 1.0 }
+"#;
+    std::fs::write(dir.join("cube.toml"), toml).unwrap();
+    let cfg = sonopeen_config::load(sonopeen_config::Source::File(&dir.join("cube.toml")), &[]).unwrap();
+    assert_eq!(cfg.parts[0].placed.triangles.len(), 12);
+    assert_eq!(cfg.parts[0].mesh_sha256.len(), 64);
+    let path = temp("cube-part.mcap");
+    session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options { sample_dt_s: 0.01, ..Options::paper(w) }, |_, _| {}).unwrap();
+    let sigma = cfg.shot.diameter_m;
+    let (rho, side) = (sigma / 2.0, a_mm * 1e-3);
+    let rw = 0.035 - rho;
+    let pi = std::f64::consts::PI;
+    let grown = side.powi(3) + 6.0 * side * side * rho + 3.0 * pi * side * rho * rho + 4.0 * pi * rho.powi(3) / 3.0;
+    let volume = pi * rw * rw * (0.040 - sigma) - grown;
+    let n = cfg.shot.count as f64 / volume;
+    let phi = n * pi * sigma.powi(3) / 6.0;
+    let states = rec.states_at(&[w.from, 0.5 * (w.from + w.to), w.to]).unwrap();
+    let kt_m: f64 = states.iter().flatten().map(|s| s.v.iter().map(|x| x * x).sum::<f64>()).sum::<f64>() / (3.0 * 3.0 * cfg.shot.count as f64);
+    let vbar = (8.0 * kt_m / pi).sqrt();
+    let flux = n * (1.0 + 4.0 * phi) * vbar / 4.0 * 1e-6;
+    let part = &a.parts[0];
+    let h = part.headline();
+    // All impacts: the centres cross the cube grown by ρ, whose surface is the faces
+    // 6a², the edges' quarter cylinders 6πaρ and the corners' eighth spheres 4πρ².
+    let (a2, r) = (a_mm * a_mm, 1e3 * rho);
+    let grown_area = 6.0 * a2 + 6.0 * pi * a_mm * r + 4.0 * pi * r * r;
+    let t = part.duration_s;
+    let (all, all_err) = (h.impacts as f64 / (grown_area * t), (h.impacts as f64).sqrt() / (grown_area * t));
+    let (faces, faces_err) = (h.face_impacts as f64 / (6.0 * a2 * t), (h.face_impacts as f64).sqrt() / (6.0 * a2 * t));
+    println!(
+        "cube part: {} impacts ({} on faces), {all:.4} ± {all_err:.4} per mm² of the grown surface, {faces:.4} ± {faces_err:.4} per mm² of face, against n Z v̄/4 = {flux:.4}; mean v_n {:.4} m/s; mean θ {:.2}°",
+        h.impacts, h.face_impacts, h.mean_v_normal_m_s, h.mean_angle_deg
+    );
+    assert!((all - flux).abs() < 3.0 * all_err + 0.02 * flux, "{all} against {flux}");
+    assert!((faces - flux).abs() < 3.0 * faces_err + 0.02 * flux, "{faces} against {flux}");
+    // Face by face (two triangles each, impacts inside them): every face within 4 standard
+    // errors of the theory.
+    let face = |k: usize| (part.face_impacts[2 * k] + part.face_impacts[2 * k + 1], part.area_mm2[2 * k] + part.area_mm2[2 * k + 1]);
+    for k in 0..6 {
+        let (hits, area) = face(k);
+        let (d, e) = (hits / (area * part.duration_s), hits.sqrt() / (area * part.duration_s));
+        println!("  face {k}: {hits} impacts, {d:.4} ± {e:.4}");
+        assert!((d - flux).abs() < 4.0 * e + 0.02 * flux, "face {k}: {d} against {flux}");
+    }
+    let v_mean_theory = (pi * kt_m / 2.0).sqrt();
+    assert!((h.mean_v_normal_m_s / v_mean_theory - 1.0).abs() < 0.05, "{} against {v_mean_theory}", h.mean_v_normal_m_s);
+    assert!((h.mean_angle_deg - 45.0).abs() < 3.0, "{}", h.mean_angle_deg);
+    // The per-triangle table and the VTK file carry the same impacts.
+    let table = part.table().unwrap();
+    let total: f64 = table.column("impacts").unwrap().f64().unwrap().into_no_null_iter().sum();
+    assert_eq!(total as u64, h.impacts);
+    let out = temp("cube-report");
+    let files = sonopeen_analysis::report::write_one(&a, "cube", &out).unwrap();
+    let vtk = files.iter().find(|f| f.extension().is_some_and(|e| e == "vtk")).expect("a VTK file");
+    let text = std::fs::read(vtk).unwrap();
+    assert!(text.starts_with(b"# vtk DataFile Version"), "a legacy VTK file");
+    assert!(files.iter().any(|f| f.ends_with("part_cube_triangles.parquet")));
+}
