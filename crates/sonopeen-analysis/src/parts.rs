@@ -187,8 +187,8 @@ impl PartImpacts {
         ])
     }
 
-    /// Writes the part's mesh with its per-triangle fields as a legacy VTK polydata file
-    /// (binary, by `vtkio`), which ParaView opens: CELL_DATA `impacts`,
+    /// Writes the part's mesh with its per-triangle fields as a legacy VTK file (an
+    /// unstructured grid of triangles, binary, by `vtkio`), which ParaView opens: CELL_DATA `impacts`,
     /// `density_per_mm2_s`, `error_per_mm2_s`, `density_1mm_per_mm2_s` (smoothed over a
     /// 1 mm disc), `mean_v_normal_m_s`, `mean_energy_j`;
     /// coordinates in mm.
@@ -204,9 +204,12 @@ impl PartImpacts {
             title: format!("sonopeen: impacts on part {}, mm", self.name),
             byte_order: ByteOrder::BigEndian,
             file_path: None,
-            data: DataSet::inline(PolyDataPiece {
+            data: DataSet::inline(UnstructuredGridPiece {
                 points: points.into(),
-                polys: Some(VertexNumbers::Legacy { num_cells: self.mesh.triangles.len() as u32, vertices }),
+                cells: Cells {
+                    cell_verts: VertexNumbers::Legacy { num_cells: self.mesh.triangles.len() as u32, vertices },
+                    types: vec![CellType::Triangle; self.mesh.triangles.len()],
+                },
                 data: Attributes {
                     point: vec![],
                     cell: vec![
@@ -218,7 +221,6 @@ impl PartImpacts {
                         cell("mean_energy_j", mean(&self.sum_energy_j)),
                     ],
                 },
-                ..Default::default()
             }),
         };
         vtk.export(path).map_err(|e| AnalysisError::Write { path: path.to_path_buf(), why: e.to_string() })

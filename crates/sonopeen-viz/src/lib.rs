@@ -64,6 +64,9 @@ pub mod paths {
     pub const SONOTRODE_PLATE: &str = "chamber/sonotrode/plate";
     pub const SPHERES: &str = "chamber/spheres";
     pub const COVER_IMPACTS: &str = "chamber/cover_impacts";
+    /// Each part's mesh is `chamber/parts/<name>`; the marks of the impacts on all parts:
+    pub const PARTS: &str = "chamber/parts";
+    pub const PART_IMPACTS: &str = "chamber/part_impacts";
     pub const RATE_COVER: &str = "series/impact_rate/cover";
     pub const RATE_SONOTRODE: &str = "series/impact_rate/sonotrode";
     pub const KINETIC_ENERGY: &str = "series/kinetic_energy";

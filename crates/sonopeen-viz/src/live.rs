@@ -73,12 +73,15 @@ impl EventSink for Live {
             return;
         }
         if let Some(stream) = self.stream.as_mut() {
+            let half = 0.5 * stream.chamber().diameter;
             stream.impact(&Impact {
                 time: e.time,
                 kind: e.kind,
                 position: e.after_i.r,
                 normal_speed: e.normal_speed(),
                 regularised: e.regularised,
+                part: (e.kind == sonopeen_engine::EventKind::Part)
+                    .then(|| (e.part, e.triangle, [0, 1, 2].map(|a| e.after_i.r[a] + half * e.normal[a]))),
             });
         }
     }

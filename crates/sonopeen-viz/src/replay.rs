@@ -69,6 +69,7 @@ pub fn convert(
             position: e.r_i,
             normal_speed: e.normal_speed(),
             regularised: r.flags & sonopeen_record::layout::FLAG_REGULARISED != 0,
+            part: r.part().map(|k| (k as u32, r.j, e.contact)),
         });
     };
     let dt = 1.0 / opts.fps;

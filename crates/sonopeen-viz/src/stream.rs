@@ -102,6 +102,8 @@ pub struct Impact {
     pub normal_speed: f64,
     /// Made elastic by the TC model.
     pub regularised: bool,
+    /// For a part impact: the part, the triangle and the contact point, m.
+    pub part: Option<(u32, u32, [f64; 3])>,
 }
 
 /// What a stream sent.
@@ -114,6 +116,7 @@ pub struct StreamStats {
     pub events: u64,
     pub cover_impacts: u64,
     pub sonotrode_impacts: u64,
+    pub part_impacts: u64,
     /// Simulated time of the first and last frames, s.
     pub first_frame_s: f64,
     pub last_frame_s: f64,
@@ -132,6 +135,9 @@ struct Batch {
     mark_positions: Vec<[f32; 3]>,
     mark_colors: Vec<u32>,
     mark_counts: Vec<usize>,
+    part_mark_positions: Vec<[f32; 3]>,
+    part_mark_colors: Vec<u32>,
+    part_mark_counts: Vec<usize>,
     rate_cover: Vec<f64>,
     rate_sonotrode: Vec<f64>,
     kinetic_energy: Vec<f64>,
@@ -148,6 +154,12 @@ pub struct Stream {
     batch: Batch,
     /// Cover impacts still shown: (time, position, colour).
     marks: VecDeque<(f64, [f32; 3], u32)>,
+    /// Part impacts still shown, likewise.
+    part_marks: VecDeque<(f64, [f32; 3], u32)>,
+    /// Each part: its mesh, and the impacts on each triangle since the stream began.
+    parts: Vec<PartShown>,
+    /// Simulated time of the first frame, s: the start of the accumulated densities.
+    first_time: Option<f64>,
     cover_times: VecDeque<f64>,
     sonotrode_times: VecDeque<f64>,
     regularised: u64,
@@ -190,6 +202,9 @@ impl Stream {
             impact_speed_max,
             batch: Batch::default(),
             marks: VecDeque::new(),
+            part_marks: VecDeque::new(),
+            parts: config.parts.iter().map(PartShown::new).collect(),
+            first_time: None,
             cover_times: VecDeque::new(),
             sonotrode_times: VecDeque::new(),
             regularised: 0,
@@ -234,6 +249,12 @@ impl Stream {
             paths::SONOTRODE_PLATE,
             &Mesh3D::new(v).with_triangle_indices(t).with_albedo_factor(rerun::datatypes::Rgba32::from_unmultiplied_rgba(200, 120, 60, 140)),
         )?;
+        for p in &self.parts {
+            let vertices: Vec<[f32; 3]> = p.mesh.vertices.iter().map(|v| v.map(|x| x as f32)).collect();
+            let colours = p.vertex_colours(1.0);
+            rec.log_static(p.path.as_str(), &Mesh3D::new(vertices).with_triangle_indices(p.mesh.triangles.clone()).with_vertex_colors(colours))?;
+        }
+        rec.log_static(paths::PART_IMPACTS, &Points3D::update_fields().with_radii([(0.2 * c.diameter) as f32]))?;
         rec.log_static(paths::SPHERES, &Points3D::update_fields().with_radii([(0.5 * c.diameter) as f32]))?;
         rec.log_static(paths::COVER_IMPACTS, &Points3D::update_fields().with_radii([(0.3 * c.diameter) as f32]))?;
         for (path, name, colour) in [
@@ -251,6 +272,7 @@ impl Stream {
              * **spheres**: true radius; colour = speed on viridis, 0 (dark) to {vmax:.3} m/s (yellow).\n\
              * **cover impacts**: the last {life} ms of impacts on the cover; colour = normal impact speed on inferno, \
                0 (black) to {imax:.3} m/s (pale yellow).\n\
+             {parts}\
              * **sonotrode**: its height z_s(t) as computed by the engine (the amplitude is {a} µm, too small to see at \
                this scale).\n\
              * **series**: impact rates over the last {win} ms of simulated time; kinetic energy; collisions made \
@@ -269,6 +291,17 @@ impl Stream {
             imax = self.impact_speed_max,
             win = self.options.rate_window_s * 1e3,
             fps = self.options.fps,
+            parts = if self.parts.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    "* **parts** ({}): coloured by the impacts per mm² and second since the stream began, on viridis \
+                     (dark: none; yellow: the part's densest triangle), updated every {} frames; their impacts are \
+                     marked like the cover's.\n",
+                    self.parts.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "),
+                    self.options.batch_frames
+                )
+            },
         );
         rec.log_static(paths::LEGEND, &TextDocument::from_markdown(legend))?;
         Ok(())
@@ -292,6 +325,18 @@ impl Stream {
             EventKind::Sonotrode => {
                 self.stats.sonotrode_impacts += 1;
                 self.sonotrode_times.push_back(e.time);
+            }
+            EventKind::Part => {
+                if let Some((part, triangle, at)) = e.part {
+                    self.stats.part_impacts += 1;
+                    if let Some(p) = self.parts.get_mut(part as usize) {
+                        if let Some(c) = p.impacts.get_mut(triangle as usize) {
+                            *c += 1.0;
+                        }
+                    }
+                    let at = [at[0] as f32, at[1] as f32, at[2] as f32];
+                    self.part_marks.push_back((e.time, at, inferno(e.normal_speed / self.impact_speed_max)));
+                }
             }
             _ => {}
         }
@@ -342,6 +387,15 @@ impl Stream {
             b.mark_positions.push(m.1);
             b.mark_colors.push(m.2);
         }
+        while self.part_marks.front().is_some_and(|m| m.0 <= t - life) {
+            self.part_marks.pop_front();
+        }
+        b.part_mark_counts.push(self.part_marks.len());
+        for m in &self.part_marks {
+            b.part_mark_positions.push(m.1);
+            b.part_mark_colors.push(m.2);
+        }
+        self.first_time.get_or_insert(t);
         self.stats.frames += 1;
         self.stats.sphere_points += n as u64;
         if b.times.len() >= self.options.batch_frames {
@@ -393,6 +447,25 @@ impl Stream {
         ] {
             rec.send_columns(path, timelines(), Scalars::update_fields().with_scalars(values).columns_of_unit_batches()?)?;
         }
+        if !self.parts.is_empty() {
+            rec.send_columns(
+                paths::PART_IMPACTS,
+                timelines(),
+                Points3D::update_fields()
+                    .with_positions(b.part_mark_positions)
+                    .with_colors(b.part_mark_colors.into_iter().map(Color::from_u32))
+                    .columns(b.part_mark_counts.iter().copied())?,
+            )?;
+            // The parts coloured by the impact density accumulated since the stream began,
+            // once per batch, at its last frame.
+            let (t, frame) = (b.times[n - 1], b.frames[n - 1]);
+            rec.set_duration_secs(paths::SIM_TIME, t);
+            rec.set_time_sequence(paths::FRAME, frame);
+            let elapsed = (t - self.first_time.unwrap_or(t)).max(1e-12);
+            for p in &self.parts {
+                rec.log(p.path.as_str(), &Mesh3D::update_fields().with_vertex_colors(p.vertex_colours(elapsed)))?;
+            }
+        }
         self.stats.batches += 1;
         Ok(())
     }
@@ -408,6 +481,53 @@ impl Stream {
     /// What has been sent so far.
     pub fn stats(&self) -> &StreamStats {
         &self.stats
+    }
+}
+
+/// A part as the stream shows it.
+struct PartShown {
+    name: String,
+    path: String,
+    mesh: std::sync::Arc<sonopeen_geometry::TriMesh>,
+    /// Per triangle: area, m², and impacts so far.
+    area: Vec<f64>,
+    impacts: Vec<f64>,
+    /// Triangles around each vertex, for its colour.
+    around: Vec<Vec<u32>>,
+}
+
+impl PartShown {
+    fn new(p: &sonopeen_engine::Part) -> PartShown {
+        let mesh = p.placed.clone();
+        let mut around = vec![Vec::new(); mesh.vertices.len()];
+        for (k, t) in mesh.triangles.iter().enumerate() {
+            for &v in t {
+                around[v as usize].push(k as u32);
+            }
+        }
+        PartShown {
+            name: p.name.clone(),
+            path: format!("{}/{}", paths::PARTS, p.name),
+            area: (0..mesh.triangles.len()).map(|k| mesh.triangle(k).area()).collect(),
+            impacts: vec![0.0; mesh.triangles.len()],
+            mesh,
+            around,
+        }
+    }
+
+    /// Each vertex's colour: the impact density (impacts over area and `elapsed` seconds)
+    /// of the triangles around it, pooled, on viridis scaled to the densest vertex.
+    fn vertex_colours(&self, elapsed: f64) -> Vec<Color> {
+        let density: Vec<f64> = self
+            .around
+            .iter()
+            .map(|ts| {
+                let (n, a) = ts.iter().fold((0.0, 0.0), |(n, a), &k| (n + self.impacts[k as usize], a + self.area[k as usize]));
+                if a > 0.0 { n / (a * elapsed) } else { 0.0 }
+            })
+            .collect();
+        let max = density.iter().copied().fold(0.0, f64::max);
+        density.iter().map(|&d| Color::from_u32(viridis(if max > 0.0 { d / max } else { 0.0 }))).collect()
     }
 }
 

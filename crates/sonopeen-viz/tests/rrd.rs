@@ -208,3 +208,28 @@ fn bad_options_and_targets_are_refused_clearly() {
     assert!(e.to_string().contains("domain.kind"), "{e}");
     std::fs::remove_dir_all(dir("bad")).ok();
 }
+
+#[test]
+fn a_part_is_a_coloured_mesh_with_its_impacts_marked() {
+    // The pin preset: the part as a static Mesh3D with its 10 752 triangles, recoloured by
+    // the accumulated impact density once per batch, and every impact on it marked.
+    let dir = dir("part");
+    let mcap = dir.join("pin.mcap");
+    let config = sonopeen_config::load(sonopeen_config::Source::Preset("table1-n1000-pin"), &["run.warmup_s=0.2".into(), "run.duration_s=0.1".into()]).unwrap();
+    session::record(&config, &mcap, &RecorderOptions::default(), 0.01, &mut ()).unwrap();
+    let recording = Recording::open(&mcap).unwrap();
+    let rrd = dir.join("pin.rrd");
+    let options = Options { fps: 1000.0, batch_frames: 100, ..Options::default() };
+    let stream = Stream::open(&Target::Save(rrd.clone()), recording.config(), "pin", options).unwrap();
+    let stats = convert(&recording, stream, Window::default(), &mut |_, _| {}).unwrap();
+    let hits = recording.replay().filter_map(|e| e.ok()).filter(|e| e.record.part().is_some() && e.record.flags & 2 == 0).count();
+    assert!(hits > 50, "{hits} impacts on the pin");
+    assert_eq!(stats.stream.part_impacts as usize, hits);
+    let d = decode(&rrd);
+    let mesh = format!("{}/pin", paths::PARTS);
+    assert!(d.statics.contains_key(&mesh), "no static part mesh: {:?}", d.statics);
+    assert_eq!(d.rows.get(paths::PART_IMPACTS), Some(&301), "a row of part marks per frame: {:?}", d.rows);
+    // Recoloured once per batch of 100 frames (301 frames: 4 batches).
+    assert_eq!(d.rows.get(&mesh), Some(&4), "{:?}", d.rows);
+    std::fs::remove_dir_all(&dir).ok();
+}
