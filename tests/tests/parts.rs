@@ -247,3 +247,53 @@ fn bad_mesh_files_are_refused_naming_the_part_the_file_and_the_problem() {
     let m = sonopeen_config::load(sonopeen_config::Source::File(&dir.join("low.toml")), &[]).unwrap_err().to_string();
     assert!(m.contains("parts[0].mesh") && m.contains("sonotrode sweeps"), "{m}");
 }
+
+/// A closed, star-shaped random blob: an icosphere of radius `radius` about `centre` whose
+/// vertices are pushed in or out along their rays by factors in [0.6, 1.4] (so concave
+/// and convex regions, sharp and flat edges).
+fn blob(centre: [f64; 3], radius: f64, seed: u64) -> TriMesh {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let sphere = meshes::icosphere([0.0; 3], 1.0, 3);
+    let factors: Vec<f64> = sphere.vertices.iter().map(|_| radius * rng.random_range(0.6..1.4)).collect();
+    let vertices = sphere.vertices.iter().zip(&factors).map(|(p, f)| [centre[0] + f * p[0], centre[1] + f * p[1], centre[2] + f * p[2]]).collect();
+    TriMesh::new(vertices, sphere.triangles.clone()).expect("a star-shaped blob is a valid mesh")
+}
+
+#[test]
+fn ten_million_collisions_among_random_meshes_never_cross_a_face() {
+    // Three random closed blobs (1280 triangles each) and a tilted open plate in the
+    // chamber, an elastic gas of 600 spheres under gravity on a static floor: 10⁷ collisions.
+    // Every 10⁶: no centre inside a blob (winding number), none outside the chamber, no
+    // overlap beyond 1e-9 σ; energy conserved throughout.
+    let mut config = chamber(600, 0.035, 0.040, G);
+    config.initial.rms_speed_m_s = 2.0;
+    let blobs = [blob([0.012, 0.0, 0.02], 0.006, 1), blob([-0.01, 0.012, 0.015], 0.007, 2), blob([-0.006, -0.014, 0.026], 0.005, 3)];
+    for (k, b) in blobs.iter().enumerate() {
+        b.check_closed().unwrap();
+        config.parts.push(part(&format!("blob{k}"), b.clone()));
+    }
+    config.parts.push(part("plate", meshes::tilted_square([0.0, 0.0, 0.008], 0.02, 0.3)));
+    let mut sim = Simulation::new(&config).unwrap();
+    let e0 = sim.kinetic_energy() + sim.potential_energy();
+    let rw = 0.035 - RHO;
+    let mut part_hits = 0u64;
+    for _ in 0..10 {
+        sim.run_collisions(1_000_000, f64::INFINITY, &mut FnSink(|e: &Collision| part_hits += (e.kind == EventKind::Part) as u64)).unwrap();
+        for s in sim.states() {
+            for b in &blobs {
+                assert!(b.winding_number(s.r).abs() < 0.5, "a centre inside a blob at t = {}", sim.time());
+            }
+            let rho = (s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt();
+            assert!(rho <= rw * (1.0 + 1e-12) && s.r[2] >= RHO * (1.0 - 1e-9) && s.r[2] <= 0.040 - RHO * (1.0 - 1e-9), "outside the chamber: {:?}", s.r);
+        }
+        assert!(sim.max_overlap_now() < 1e-9, "overlap {} at t = {}", sim.max_overlap_now(), sim.time());
+    }
+    let c = sim.counters();
+    println!("{} collisions in {:.2} s simulated, {part_hits} on the meshes; largest overlap {:.2e} σ", c.total(), sim.time(), c.max_overlap_sigma);
+    assert!(c.total() >= 10_000_000);
+    assert!(part_hits > 500_000, "{part_hits}");
+    assert!(c.max_overlap_sigma < 1e-9, "{}", c.max_overlap_sigma);
+    let e1 = sim.kinetic_energy() + sim.potential_energy();
+    assert!(((e1 - e0) / e0).abs() < 1e-8, "energy drifted by {:e}", (e1 - e0) / e0);
+}
