@@ -61,18 +61,20 @@ class Replay:
     """Follows every sphere from the first keyframe by the flights of FORMAT.md (free, or round
     the side wall's circle while sliding), as a reader without sonopeen would."""
 
-    def __init__(self, spheres, g, rw):
+    def __init__(self, spheres, g, rw, half_sigma):
         self.r = spheres["r"].copy()
         self.v = spheres["v"].copy()
         self.t = spheres["t"].copy()
         self.sliding = (spheres["flags"] & 1) != 0
-        self.g, self.rw = g, rw
+        self.held = (spheres["flags"] & 2) != 0
+        self.g, self.rw, self.half_sigma = g, rw, half_sigma
 
     def at(self, i, t):
         dt = t - self.t[i]
         r, v = self.r[i].copy(), self.v[i].copy()
-        z = r[2] + (v[2] - 0.5 * self.g * dt) * dt
-        vz = v[2] - self.g * dt
+        g = 0.0 if self.held[i] else self.g
+        z = r[2] + (v[2] - 0.5 * g * dt) * dt
+        vz = v[2] - g * dt
         if self.sliding[i]:
             omega = (r[0] * v[1] - r[1] * v[0]) / self.rw**2
             phi = np.arctan2(r[1], r[0]) + omega * dt
@@ -85,11 +87,16 @@ class Replay:
         ri, vi = self.at(i, t)
         if kind == 0:
             rj, vj = self.at(j, t)
-            self.r[j], self.v[j], self.t[j], self.sliding[j] = rj, vj - e["v"], t, (flags & 8) != 0
+            vj = vj - e["v"]
+            if flags & 32:
+                rj[2], vj[2] = self.half_sigma, 0.0
+            self.r[j], self.v[j], self.t[j], self.sliding[j], self.held[j] = rj, vj, t, (flags & 8) != 0, (flags & 32) != 0
             vi = vi + e["v"]
         else:
-            vi = e["v"]
-        self.r[i], self.v[i], self.t[i], self.sliding[i] = ri, vi, t, (flags & 4) != 0
+            vi = e["v"].copy()
+        if flags & 16:
+            ri[2], vi[2] = self.half_sigma, 0.0
+        self.r[i], self.v[i], self.t[i], self.sliding[i], self.held[i] = ri, vi, t, (flags & 4) != 0, (flags & 16) != 0
         return ri
 
 
@@ -122,7 +129,7 @@ def main(path, info_path):
                 block = np.frombuffer(data[8:], dtype=COLLISION)
                 assert len(block) == count
                 if replay is None:
-                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma)
+                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma)
                 for e in block:
                     r = replay.apply(e)
                     if e["kind"] >= 4 and (e["flags"] & 2) == 0:
@@ -177,15 +184,22 @@ def main(path, info_path):
     assert t_stats == t_key
     mass = config["shot"]["density_kg_m3"] * np.pi * sigma**3 / 6
     dt = t_key - spheres["t"]
+    # Spheres held by the floor (flags bit 1) feel no gravity.
+    g_each = np.where((spheres["flags"] & 2) != 0, 0.0, g)
     v = spheres["v"].copy()
-    v[:, 2] -= g * dt
-    z = spheres["r"][:, 2] + (spheres["v"][:, 2] - 0.5 * g * dt) * dt
+    v[:, 2] -= g_each * dt
+    z = spheres["r"][:, 2] + (spheres["v"][:, 2] - 0.5 * g_each * dt) * dt
+    # The replay, run from the first keyframe through every event, lands on the last
+    # keyframe's states.
+    worst_position = max(np.abs(replay.at(k, t_key)[0] - Replay(spheres, g, replay.rw, replay.half_sigma).at(k, t_key)[0]).max() for k in range(n))
+    assert worst_position < 1e-9 * sigma, worst_position
     ke = 0.5 * mass * (v**2).sum()
     pe = mass * g * z.sum()
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
-          f"{stats} statistics, {len(hits)} part impacts (worst gap {worst_gap:.1e} m); kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
+          f"{stats} statistics, {len(hits)} part impacts (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor, "
+          f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
 
 
 if __name__ == "__main__":

@@ -86,6 +86,8 @@ pub struct Collision {
     pub after_j: State,
     /// Whether spheres i and j slide on the side wall after the event.
     pub sliding: [bool; 2],
+    /// Whether spheres i and j rest on the static floor after the event.
+    pub resting: [bool; 2],
     /// Sonotrode velocity at the impact, m/s (zero for other kinds).
     pub wall_velocity: f64,
     /// For a part impact, the part's index in the configuration's list and the triangle

@@ -79,6 +79,10 @@ pub struct LazyState {
     /// True while the sphere slides on the side wall ([`crate::math::slide_flight`]).
     #[serde(default)]
     pub sliding: bool,
+    /// True while the sphere rests on the static floor (the sonotrode at A = 0): its
+    /// centre at z = σ/2 with v_z = 0, moving horizontally only.
+    #[serde(default)]
+    pub resting: bool,
 }
 
 /// Running totals, reset by [`Simulation::reset_counters`].
@@ -229,6 +233,13 @@ pub struct Simulation {
     sliding: Vec<bool>,
     /// Number of spheres sliding now.
     n_sliding: usize,
+    /// Whether each sphere rests on the static floor.
+    resting: Vec<bool>,
+    /// Number of spheres resting now.
+    n_resting: usize,
+    /// Whether the floor can hold spheres: a static sonotrode (A = 0), a TC model, and an
+    /// inelastic floor (see [`Simulation::floor_captures`]).
+    floor_holds: bool,
     /// Radius of the circle the centres of sliding spheres run on, R − σ/2 (0 in a box).
     rw: f64,
     ucell: Vec<[i32; 3]>,
@@ -255,7 +266,7 @@ impl Simulation {
         let states: Vec<LazyState> = r
             .into_iter()
             .zip(v)
-            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false })
+            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false })
             .collect();
         Ok(Self::build(config, 0.0, &states))
     }
@@ -291,6 +302,13 @@ impl Simulation {
             }
         };
         let r = &config.restitution;
+        // The floor holds spheres when the sonotrode stands still, collisions within t_c are
+        // made elastic, and the floor is not perfectly elastic (nothing then collapses).
+        let floor_holds = matches!(config.domain, Domain::Chamber { .. })
+            && config.sonotrode.amplitude_m == 0.0
+            && config.collapse.tc_s > 0.0
+            && config.gravity.g_m_s2 > 0.0
+            && !matches!(r.sonotrode, Surface::Constant { c, .. } if c >= 1.0);
         let mut sim = Simulation {
             config: config.clone(),
             sigma2: sigma * sigma,
@@ -305,6 +323,9 @@ impl Simulation {
             p: Vec::with_capacity(n),
             sliding: states.iter().map(|s| s.sliding && rw > 0.0).collect(),
             n_sliding: states.iter().filter(|s| s.sliding && rw > 0.0).count(),
+            resting: states.iter().map(|s| s.resting && floor_holds).collect(),
+            n_resting: states.iter().filter(|s| s.resting && floor_holds).count(),
+            floor_holds,
             rw,
             ucell: Vec::with_capacity(n),
             last: Vec::with_capacity(n),
@@ -325,7 +346,8 @@ impl Simulation {
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
             let slide = (s.sliding && rw > 0.0).then_some(rw);
-            let (r_now, _) = flight(s.r, s.v, sim.g, time - s.t, slide);
+            let g = if s.resting && floor_holds { 0.0 } else { sim.g };
+            let (r_now, _) = flight(s.r, s.v, g, time - s.t, slide);
             let c = sim.grid.coords_of(r_now);
             let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
             sim.grid.insert(cell as usize, i as u32);
@@ -403,7 +425,18 @@ impl Simulation {
     #[inline(always)]
     fn at(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
         let p = &self.p[i];
-        flight(p.r, p.v, self.g, t - p.t, self.slide(i))
+        flight(p.r, p.v, self.g_of(i), t - p.t, self.slide(i))
+    }
+
+    /// The acceleration that bends sphere i's flight: g, or 0 while the floor holds it.
+    #[inline(always)]
+    fn g_of(&self, i: usize) -> f64 {
+        if self.resting[i] { 0.0 } else { self.g }
+    }
+
+    /// Whether sphere i rests on the static floor now.
+    pub fn is_resting(&self, i: usize) -> bool {
+        self.resting[i]
     }
 
     /// The radius of the circle sphere i slides on, if it slides.
@@ -428,7 +461,8 @@ impl Simulation {
             .iter()
             .zip(&self.last)
             .zip(&self.sliding)
-            .map(|((p, &last), &sliding)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding })
+            .zip(&self.resting)
+            .map(|(((p, &last), &sliding), &resting)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding, resting })
             .collect()
     }
 
@@ -551,9 +585,10 @@ impl Simulation {
         }
     }
 
-    /// Time at which spheres i and k, on their current flights, first touch while
-    /// approaching: the gap |d + v τ|² − σ² with d = r_k − r_i and v = v_k − v_i, solved from
-    /// the later of their two time stamps. Symmetric in i and k to the last bit.
+    /// Time at which spheres i and k, on their current flights under the same gravity `g`
+    /// (g, or 0 for two held by the floor), first touch while approaching: the gap
+    /// |d + v τ|² − σ² with d = r_k − r_i and v = v_k − v_i, solved from the later of their
+    /// two time stamps. Symmetric in i and k to the last bit.
     ///
     /// With f(τ) = c + 2bτ + aτ² (c = d² − σ², b = d·v, a = v²), contact needs b < 0 and a
     /// non-negative reduced discriminant b² − ac, and comes first at τ = c / (−b + √(b² − ac)),
@@ -562,12 +597,12 @@ impl Simulation {
     /// written without branches: half of all candidate pairs recede, a coin toss that a
     /// branch predictor loses, and this loop is the engine's hottest.
     #[inline(always)]
-    fn pair_time(&self, i: usize, k: usize) -> f64 {
+    fn pair_time(&self, i: usize, k: usize, g: f64) -> f64 {
         let (pi, pk) = (&self.p[i], &self.p[k]);
         debug_assert!(!self.sliding[i] && !self.sliding[k]);
         let tr = if pi.t > pk.t { pi.t } else { pk.t };
-        let (ri, vi) = free_flight(pi.r, pi.v, self.g, tr - pi.t);
-        let (rk, vk) = free_flight(pk.r, pk.v, self.g, tr - pk.t);
+        let (ri, vi) = free_flight(pi.r, pi.v, g, tr - pi.t);
+        let (rk, vk) = free_flight(pk.r, pk.v, g, tr - pk.t);
         let mut d = sub(rk, ri);
         self.min_image(&mut d);
         let v = sub(vk, vi);
@@ -602,9 +637,16 @@ impl Simulation {
         let (_, vi) = self.at(i, tau);
         let (_, vk) = self.at(k, tau);
         let h = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1]).sqrt();
-        let speed = h(vi) + h(vk) + (vi[2] - vk[2]).abs();
+        // With one sphere held by the floor, the relative vertical speed grows by g per
+        // second: bounded over the window, and g joins the acceleration bound.
+        let dg = (self.g_of(i) - self.g_of(k)).abs();
+        let span = if dg > 0.0 { t_end - tau } else { 0.0 };
+        if !span.is_finite() {
+            return None;
+        }
+        let speed = h(vi) + h(vk) + (vi[2] - vk[2]).abs() + dg * span;
         let omega2 = |j: usize, v: [f64; 3]| if self.sliding[j] { (v[0] * v[0] + v[1] * v[1]) / (self.rw * self.rw) } else { 0.0 };
-        let accel = (omega2(i, vi) + omega2(k, vk)) * self.rw + speed * speed / sigma;
+        let accel = (omega2(i, vi) + omega2(k, vk)) * self.rw + dg + speed * speed / sigma;
         let tol = SLIDE_CONTACT_TOLERANCE * sigma;
         for _ in 0..SLIDE_SEARCH_ITERATIONS {
             let (ri, vi) = self.at(i, tau);
@@ -644,12 +686,17 @@ impl Simulation {
             -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
         ) };
         // Cover, eq (3): gap (H − σ/2) − z(τ).
-        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * self.g);
+        let g = self.g_of(i);
+        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g);
         let mut best = (p.t + side, SIDE_WALL);
         if p.t + cover < best.0 {
             best = (p.t + cover, COVER);
         }
-        // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps.
+        // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps. A sphere the
+        // floor holds is on it already.
+        if self.resting[i] {
+            return best;
+        }
         let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
         let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
         if plate < best.0 {
@@ -663,13 +710,13 @@ impl Simulation {
     /// `sliding_only`, other pairs are skipped.
     #[inline(always)]
     fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
-        if self.n_sliding == 0 {
+        if self.n_sliding == 0 && self.n_resting == 0 {
             // The common case, and the only one in a periodic box: polynomial pairs only.
             if !sliding_only {
                 for &k in self.grid.members(cell) {
                     let k = k as usize;
                     if k != i {
-                        let t = self.pair_time(i, k);
+                        let t = self.pair_time(i, k, self.g);
                         if t < best.0 {
                             *best = (t, k as u32, self.p[k].count);
                         }
@@ -691,12 +738,27 @@ impl Simulation {
                     }
                 }
             } else if !sliding_only {
-                let t = self.pair_time(i, k);
+                // Two flying spheres fall together and two held ones not at all: their
+                // relative motion is straight. One of each: accelerated.
+                let t = if self.resting[i] != self.resting[k] { self.resting_pair_time(i, k) } else { self.pair_time(i, k, self.g_of(i)) };
                 if t < best.0 {
                     *best = (t, k as u32, self.p[k].count);
                 }
             }
         }
+    }
+
+    /// First contact of spheres i and k when one rests on the floor and the other flies:
+    /// their separation is accelerated by ±g ẑ, a quartic solved exactly
+    /// ([`sonopeen_geometry::sphere_sphere::time_of_impact`]) from the later of their time
+    /// stamps, symmetric in i and k.
+    fn resting_pair_time(&self, i: usize, k: usize) -> f64 {
+        let (i, k) = if i < k { (i, k) } else { (k, i) };
+        let tr = self.p[i].t.max(self.p[k].t);
+        let (ri, vi) = self.at(i, tr);
+        let (rk, vk) = self.at(k, tr);
+        let a = [0.0, 0.0, self.g_of(i) - self.g_of(k)];
+        tr + sonopeen_geometry::sphere_sphere::time_of_impact(sub(rk, ri), sub(vk, vi), a, 2.0 * self.half_sigma, f64::INFINITY)
     }
 
     /// Scans the 27-cell stencil of sphere i (all pairs, or only those with a sliding sphere).
@@ -759,7 +821,7 @@ impl Simulation {
                 let t = if sliding && a < 2 {
                     self.circle_exit(r, v, a, plane, dir)
                 } else {
-                    let acc = if a == 2 { -self.g } else { 0.0 };
+                    let acc = if a == 2 { -self.g_of(i) } else { 0.0 };
                     // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
                     if dir < 0 { first_entry(r[a] - lo, v[a], 0.5 * acc) } else { first_entry(hi - r[a], -v[a], -0.5 * acc) }
                 };
@@ -946,13 +1008,26 @@ impl Simulation {
         let regularised = self.regularise(t, i, Some(j));
         let (c, ct) = self.coefficients(EventKind::Pair, un, regularised);
         let mut dv = [0.0; 3];
+        // A sphere the floor holds moves horizontally only: the floor takes the vertical
+        // part of the impulse on it (its reaction, simultaneous with the collision). The
+        // normal impulse P n then has the effective inverse mass (w_i + w_j)/m, w = 1 for a
+        // free sphere and n_x² + n_y² for a held one, so that u_n′ = −c u_n:
+        // P/m = (1 + c) u_n / (w_i + w_j), which is (1 + c) u_n / 2, eq (4), when both fly.
+        let held = [self.resting[i], self.resting[j]];
+        let w = |h: bool| if h { n[0] * n[0] + n[1] * n[1] } else { 1.0 };
+        let normal = if held[0] || held[1] { (1.0 + c) * un / (w(held[0]) + w(held[1])) } else { 0.5 * (1.0 + c) * un };
         for a in 0..3 {
             let ut = u[a] - un * n[a];
-            dv[a] = -0.5 * (1.0 + c) * un * n[a] - 0.5 * (1.0 - ct) * ut;
+            dv[a] = -normal * n[a] - 0.5 * (1.0 - ct) * ut;
         }
         for a in 0..3 {
             self.p[i].v[a] += dv[a];
             self.p[j].v[a] -= dv[a];
+        }
+        for (k, h) in [(i, held[0]), (j, held[1])] {
+            if h {
+                self.p[k].v[2] = 0.0;
+            }
         }
         // (r_i − r_j)·Δv_i = −d·Δv_i.
         self.counters.pair_virial_m2_s -= dot(d, dv);
@@ -969,6 +1044,27 @@ impl Simulation {
         }
         self.predict(i);
         self.predict(j);
+    }
+
+    fn set_resting(&mut self, i: usize, resting: bool) {
+        if self.resting[i] != resting {
+            self.resting[i] = resting;
+            if resting {
+                self.n_resting += 1;
+            } else {
+                self.n_resting -= 1;
+            }
+        }
+    }
+
+    /// Whether the static floor captures a sphere leaving it at vertical speed v_z ≥ 0: its
+    /// next landing, after 2 v_z / g, would come within t_c. Those landings would follow
+    /// ever faster (a sphere settling on an inelastic floor: the inelastic collapse), and
+    /// the TC model would make them elastic, chattering forever; the sphere goes straight to
+    /// their limit and rests on the floor, keeping its horizontal velocity. The energy given
+    /// up is below ½ m (g t_c / 2)², 10⁻¹¹ of m g σ for the paper's t_c.
+    fn floor_captures(&self, vz: f64) -> bool {
+        self.floor_holds && vz >= 0.0 && 2.0 * vz < self.g * self.tc
     }
 
     fn set_sliding(&mut self, i: usize, sliding: bool) {
@@ -1079,7 +1175,15 @@ impl Simulation {
         let (c, ct) = self.coefficients(kind, vn, regularised);
         // A sliding sphere stays on the side wall: these impulses change v_z and scale its
         // tangential velocity only.
-        self.p[i].v = wall_rule(v0, n, vn, c, ct);
+        let mut v = wall_rule(v0, n, vn, c, ct);
+        if kind == EventKind::Sonotrode && self.floor_captures(v[2]) {
+            // Held: on the floor exactly (the replay places it there too), v_z = 0.
+            v[2] = 0.0;
+            self.p[i].r[2] = self.half_sigma;
+            self.set_resting(i, true);
+            self.counters.captures += 1;
+        }
+        self.p[i].v = v;
         let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
         self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, true, sink);
     }
@@ -1095,7 +1199,7 @@ impl Simulation {
             return;
         }
         let p = &self.p[i];
-        let flight = Parabola { r: p.r, v: p.v, g: self.g };
+        let flight = Parabola { r: p.r, v: p.v, g: self.g_of(i) };
         let t_max = t_cross - p.t;
         // The box the centre sweeps from now to the cell exit: features whose grown boxes
         // miss it cannot be touched in this cell.
@@ -1218,7 +1322,17 @@ impl Simulation {
         let regularised = self.regularise(t, i, None);
         let surface = self.part_surfaces[part as usize];
         let (c, ct) = if regularised { (1.0, 1.0) } else { (surface.normal(vn), surface.tangential()) };
-        self.p[i].v = wall_rule(v0, n, vn, c, ct);
+        let mut v = wall_rule(v0, n, vn, c, ct);
+        // A sphere the floor holds: pushed down, the floor takes the vertical part of the
+        // impulse; pushed up, it leaves the floor.
+        if self.resting[i] {
+            if v[2] <= 0.0 {
+                v[2] = 0.0;
+            } else {
+                self.set_resting(i, false);
+            }
+        }
+        self.p[i].v = v;
         let was_sliding = self.sliding[i];
         self.set_sliding(i, false);
         let e = Impact {
@@ -1271,6 +1385,7 @@ impl Simulation {
             after_i,
             after_j,
             sliding: [self.sliding[e.i], e.j.is_some_and(|j| self.sliding[j])],
+            resting: [self.resting[e.i], e.j.is_some_and(|j| self.resting[j])],
             wall_velocity: e.wall_velocity,
             part: e.part.map_or(u32::MAX, |p| p.0),
             triangle: e.part.map_or(u32::MAX, |p| p.1),

@@ -19,6 +19,7 @@
 //! - [`parabola`]: a sphere's free flight;
 //! - [`roots`]: first entries of quadratic and quartic gaps;
 //! - [`sphere_plane`]: a sphere against a plane;
+//! - [`sphere_sphere`]: two spheres in accelerated relative motion;
 //! - [`sphere_triangle`]: a sphere against a triangle (face, edges, vertices), and the
 //!   closest point of a triangle;
 //! - [`trimesh`]: triangle meshes, checked (degenerate triangles, open edges) and measured.
@@ -27,6 +28,7 @@ pub mod distance;
 pub mod parabola;
 pub mod roots;
 pub mod sphere_plane;
+pub mod sphere_sphere;
 pub mod sphere_triangle;
 pub mod trimesh;
 pub mod vector;

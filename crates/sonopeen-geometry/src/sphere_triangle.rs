@@ -149,7 +149,7 @@ pub fn face_time_of_impact_with(tri: &Triangle, n2: Vec3, flight: &Parabola, rad
 ///
 /// (|d₀|² − ρ²) + 2 d₀·v τ + (|v|² + d₀·a) τ² + (v·a) τ³ + ¼ |a|² τ⁴.
 #[inline]
-fn point_gap(d0: Vec3, v: Vec3, acc: Vec3, radius: f64) -> Quartic {
+pub(crate) fn point_gap(d0: Vec3, v: Vec3, acc: Vec3, radius: f64) -> Quartic {
     [
         dot(d0, d0) - radius * radius,
         2.0 * dot(d0, v),

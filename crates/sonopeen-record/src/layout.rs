@@ -61,6 +61,9 @@ pub const FLAG_GRAZING: u8 = 2;
 pub const FLAG_SLIDING_I: u8 = 4;
 /// Sphere j slides on the side wall after the event.
 pub const FLAG_SLIDING_J: u8 = 8;
+/// Sphere i (j) rests on the static floor after the event (format 2).
+pub const FLAG_RESTING_I: u8 = 16;
+pub const FLAG_RESTING_J: u8 = 32;
 
 /// One collision, 42 bytes.
 ///
@@ -119,7 +122,9 @@ impl CollisionRecord {
             flags: ((e.regularised as u8) * FLAG_REGULARISED)
                 | ((e.grazing as u8) * FLAG_GRAZING)
                 | ((e.sliding[0] as u8) * FLAG_SLIDING_I)
-                | ((e.sliding[1] as u8) * FLAG_SLIDING_J),
+                | ((e.sliding[1] as u8) * FLAG_SLIDING_J)
+                | ((e.resting[0] as u8) * FLAG_RESTING_I)
+                | ((e.resting[1] as u8) * FLAG_RESTING_J),
             v: if e.kind == EventKind::Pair { e.delta_v } else { e.after_i.v },
         }
     }
@@ -145,19 +150,19 @@ pub struct SphereRecord {
     pub t: f64,
     /// Its last collision, s (−∞ if none).
     pub last_collision: f64,
-    /// Bit 0: the sphere slides on the side wall.
+    /// Bit 0: the sphere slides on the side wall. Bit 1: it rests on the static floor.
     pub flags: u64,
 }
 
 impl From<LazyState> for SphereRecord {
     fn from(s: LazyState) -> Self {
-        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, flags: s.sliding as u64 }
+        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, flags: s.sliding as u64 | (s.resting as u64) << 1 }
     }
 }
 
 impl From<SphereRecord> for LazyState {
     fn from(s: SphereRecord) -> Self {
-        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, sliding: s.flags & 1 != 0 }
+        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, sliding: s.flags & 1 != 0, resting: s.flags & 2 != 0 }
     }
 }
 
@@ -282,7 +287,8 @@ u64 count, then count records of 42 bytes:
   chamber's walls); u8 kind (0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k part k);
   u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
   f64 v[3]: for a wall, the velocity of i just after (m/s); for a pair, dv with
-  v_i' = v_i + dv and v_j' = v_j - dv. Flags bits 2 and 3: i, j slide on the side wall after.
+  v_i' = v_i + dv and v_j' = v_j - dv. Flags bits 2 and 3: i, j slide on the side wall after;
+  bits 4 and 5: i, j rest on the static floor after (z fixed, v_z = 0, no gravity).
 Positions and pre-impact velocities are not stored: they follow from each sphere's previous
 state by free flight, r(t) = r + v dt - g dt^2/2 z, v(t) = v - g dt z (dt = t - t_prev), or, for a
 sphere sliding on the side wall, on the circle of radius R - sigma/2 at angular velocity
@@ -294,7 +300,7 @@ sonopeen.Keyframe.v2: the full state of every sphere, little-endian, no padding.
 f64 time_s; counters (u64 collisions[5]: pair, side wall, cover, sonotrode, parts, u64 regularised, u64 grazing,
 f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 72 bytes:
   f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s);
-  u64 flags (bit 0: slides on the side wall).
+  u64 flags (bit 0: slides on the side wall; bit 1: rests on the static floor).
 A sphere's state at time T >= t is its free flight from (r, v, t). Bincode 1 of
 struct { time_s, counters, spheres: Vec<SphereRecord> }.";
 
@@ -476,8 +482,8 @@ mod tests {
             spheres: Vec<SphereRecord>,
         }
         let states = vec![
-            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY, sliding: false },
-            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7, sliding: true },
+            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY, sliding: false, resting: true },
+            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7, sliding: true, resting: false },
         ];
         let mut counters = Counters::default();
         counters.collisions = [1, 2, 3, 4];

@@ -993,6 +993,8 @@ pub struct Replayer<'a> {
     g: f64,
     /// Radius of the circle sliding spheres run on.
     rw: f64,
+    /// σ/2: the height of the centres the floor holds.
+    half_sigma: f64,
     plate: Plate,
     /// Keyframes met after the start, with the replayed states at their time (for checks).
     on_keyframe: Option<Box<dyn FnMut(&Keyframe, &[LazyState]) + 'a>>,
@@ -1015,6 +1017,7 @@ impl<'a> Replayer<'a> {
             next: 0,
             g: rec.config.gravity.g_m_s2,
             rw: rec.config.domain.centre_radius(rec.config.shot.diameter_m),
+            half_sigma: 0.5 * rec.config.shot.diameter_m,
             plate: Plate::new(&rec.config.sonotrode),
             on_keyframe: None,
             time: f64::NEG_INFINITY,
@@ -1062,11 +1065,12 @@ impl<'a> Replayer<'a> {
         }));
     }
 
-    /// Sphere i's position and velocity at t on its current flight (free or sliding).
+    /// Sphere i's position and velocity at t on its current flight (free, sliding on the
+    /// side wall, or held by the floor: no gravity, v_z = 0).
     #[inline]
     fn flight_of(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
         let s = &self.states[i];
-        flight(s.r, s.v, self.g, t - s.t, s.sliding.then_some(self.rw))
+        flight(s.r, s.v, if s.resting { 0.0 } else { self.g }, t - s.t, s.sliding.then_some(self.rw))
     }
 
     /// Makes sure a record is ready in the current block, reading the next block if
@@ -1192,12 +1196,34 @@ impl<'a> Replayer<'a> {
         } else {
             (r.v, [0.0; 3])
         };
+        // A sphere the floor holds after the event sits on it exactly, with v_z = 0.
+        let (mut r_i, mut r_j, mut v_i_after, mut v_j_after) = (r_i, r_j, v_i_after, v_j_after);
+        if r.flags & FLAG_RESTING_I != 0 {
+            (r_i[2], v_i_after[2]) = (self.half_sigma, 0.0);
+        }
+        if kind == EventKind::Pair && r.flags & FLAG_RESTING_J != 0 {
+            (r_j[2], v_j_after[2]) = (self.half_sigma, 0.0);
+        }
         let last = |s: &LazyState| if grazing { s.last_collision } else { t };
         let si = &mut self.states[i];
-        *si = LazyState { r: r_i, v: v_i_after, t, last_collision: last(si), sliding: r.flags & FLAG_SLIDING_I != 0 };
+        *si = LazyState {
+            r: r_i,
+            v: v_i_after,
+            t,
+            last_collision: last(si),
+            sliding: r.flags & FLAG_SLIDING_I != 0,
+            resting: r.flags & FLAG_RESTING_I != 0,
+        };
         if kind == EventKind::Pair {
             let sj = &mut self.states[j];
-            *sj = LazyState { r: r_j, v: v_j_after, t, last_collision: last(sj), sliding: r.flags & FLAG_SLIDING_J != 0 };
+            *sj = LazyState {
+                r: r_j,
+                v: v_j_after,
+                t,
+                last_collision: last(sj),
+                sliding: r.flags & FLAG_SLIDING_J != 0,
+                resting: r.flags & FLAG_RESTING_J != 0,
+            };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
         // The contact as the engine found it: the closest point of the triangle to the centre.

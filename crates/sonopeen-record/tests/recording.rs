@@ -430,3 +430,40 @@ fn a_recording_with_a_part_carries_its_mesh_and_replays_its_impacts_exactly() {
     session::resume(&cut, 0.01, &mut ()).unwrap();
     assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
 }
+
+#[test]
+fn spheres_held_by_the_floor_replay_and_resume_exactly() {
+    // The §3.1 chamber with the sonotrode switched off and an inelastic floor: the shot
+    // settles and the floor holds it (flags bits 4–5 of the events, bit 1 of the keyframes).
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("sec3.1-cw0.60"),
+        &["sonotrode.amplitude_m=0".into(), "restitution.sonotrode.c=0.5".into(), "run.warmup_s=0.1".into(), "run.duration_s=0.6".into()],
+    )
+    .unwrap();
+    let path = record(&cfg, "floor.mcap");
+    let rec = Recording::open(&path).unwrap();
+    let mut checked = 0;
+    let mut mismatches = 0;
+    let events = rec
+        .replay()
+        .on_keyframe(|k, replayed| {
+            checked += 1;
+            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
+        })
+        .map(|e| e.unwrap())
+        .count();
+    let last = rec.keyframes().last().unwrap().unwrap();
+    let held = last.spheres.iter().filter(|s| s.resting).count();
+    assert!(held > 150, "{held} spheres held at the end");
+    assert!(checked >= 10 && mismatches == 0, "{checked} keyframes, {mismatches} mismatches");
+    // The engine's states at the end equal the replay's.
+    let mut sim = Simulation::new(&cfg).unwrap();
+    sim.run_until(0.7, &mut ()).unwrap();
+    assert_eq!(rec.states_at(&[0.7]).unwrap()[0], sim.states());
+    assert!(events > 1000);
+    let whole = std::fs::read(&path).unwrap();
+    let cut = temp("floor-cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    session::resume(&cut, 0.01, &mut ()).unwrap();
+    assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
+}
