@@ -1047,14 +1047,7 @@ impl Simulation {
     }
 
     fn set_resting(&mut self, i: usize, resting: bool) {
-        if self.resting[i] != resting {
-            self.resting[i] = resting;
-            if resting {
-                self.n_resting += 1;
-            } else {
-                self.n_resting -= 1;
-            }
-        }
+        set_flag(&mut self.resting, &mut self.n_resting, i, resting);
     }
 
     /// Whether the static floor captures a sphere leaving it at vertical speed v_z ≥ 0: its
@@ -1068,14 +1061,7 @@ impl Simulation {
     }
 
     fn set_sliding(&mut self, i: usize, sliding: bool) {
-        if self.sliding[i] != sliding {
-            self.sliding[i] = sliding;
-            if sliding {
-                self.n_sliding += 1;
-            } else {
-                self.n_sliding -= 1;
-            }
-        }
+        set_flag(&mut self.sliding, &mut self.n_sliding, i, sliding);
     }
 
     /// The side wall's outward unit normal at a position.
@@ -1439,6 +1425,19 @@ impl Simulation {
             self.last[k] = e.t;
         }
         self.emit(e, predict, sink);
+    }
+}
+
+/// Sets sphere i's flag to `on`, keeping the count of spheres whose flag is set.
+#[inline]
+fn set_flag(flags: &mut [bool], count: &mut usize, i: usize, on: bool) {
+    if flags[i] != on {
+        flags[i] = on;
+        if on {
+            *count += 1;
+        } else {
+            *count -= 1;
+        }
     }
 }
 
