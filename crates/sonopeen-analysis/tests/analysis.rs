@@ -150,9 +150,11 @@ fn a_prescribed_velocity_field_is_recovered() {
     assert!((mean * v_total / n as f64 - 1.0).abs() < 0.05);
 }
 
-/// An elastic ideal-ish gas in the chamber without gravity, recorded.
-fn effusion_recording() -> (PathBuf, sonopeen_engine::Config) {
-    let toml = r#"
+/// An elastic ideal-ish gas of 100 spheres in the chamber without gravity, as TOML, with
+/// the given seed.
+fn effusion_toml(seed: u64) -> String {
+    format!(
+        r#"
 [domain]
 kind = "chamber"
 radius_m = 0.035
@@ -166,19 +168,25 @@ g_m_s2 = 0.0
 amplitude_m = 0.0
 frequency_hz = 20000.0
 [restitution]
-pair = { law = "constant", c = 1.0 }
-side_wall = { law = "constant", c = 1.0 }
-cover = { law = "constant", c = 1.0 }
-sonotrode = { law = "constant", c = 1.0 }
+pair = {{ law = "constant", c = 1.0 }}
+side_wall = {{ law = "constant", c = 1.0 }}
+cover = {{ law = "constant", c = 1.0 }}
+sonotrode = {{ law = "constant", c = 1.0 }}
 [collapse]
 tc_s = 0.0
 [initial]
 rms_speed_m_s = 1.0
 [run]
-seed = 11
+seed = {seed}
 duration_s = 20.0
 warmup_s = 1.0
-"#;
+"#
+    )
+}
+
+/// The effusion gas, recorded.
+fn effusion_recording() -> (PathBuf, sonopeen_engine::Config) {
+    let toml = &effusion_toml(11);
     let cfg = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "effusion" }, &[]).unwrap();
     let path = temp("effusion.mcap");
     session::record(&cfg, &path, &RecorderOptions::default(), 1.0, &mut ()).unwrap();
@@ -451,32 +459,8 @@ fn an_equilibrium_gas_hits_every_face_of_a_part_as_kinetic_theory_says() {
     std::fs::create_dir_all(&dir).unwrap();
     let (a_mm, z0_mm) = (10.0, 15.0);
     std::fs::write(dir.join("cube.stl"), cube_stl(a_mm, z0_mm)).unwrap();
-    let toml = r#"
-[domain]
-kind = "chamber"
-radius_m = 0.035
-height_m = 0.040
-[shot]
-count = 100
-diameter_m = 0.003
-[gravity]
-g_m_s2 = 0.0
-[sonotrode]
-amplitude_m = 0.0
-frequency_hz = 20000.0
-[restitution]
-pair = { law = "constant", c = 1.0 }
-side_wall = { law = "constant", c = 1.0 }
-cover = { law = "constant", c = 1.0 }
-sonotrode = { law = "constant", c = 1.0 }
-[collapse]
-tc_s = 0.0
-[initial]
-rms_speed_m_s = 1.0
-[run]
-seed = 13
-duration_s = 20.0
-warmup_s = 1.0
+    let toml = effusion_toml(13)
+        + r#"
 [[parts]]
 name = "cube"
 mesh = "cube.stl"
