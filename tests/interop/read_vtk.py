@@ -17,7 +17,8 @@ def main(vtk_path, table_path):
     assert len(triangles) == len(rows), (len(triangles), len(rows))
     impacts = np.concatenate(mesh.cell_data["impacts"]).ravel()
     table = np.array([float(r["impacts"]) for r in rows])
-    assert np.array_equal(impacts, table), "per-triangle impacts differ"
+    # Impacts on an edge or a vertex are shared between its triangles: fractions.
+    assert np.allclose(impacts, table, rtol=1e-12, atol=1e-12), "per-triangle impacts differ"
     density = np.concatenate(mesh.cell_data["density_per_mm2_s"]).ravel()
     area = np.array([float(r["area_mm2"]) for r in rows])
     # The areas of the triangles from the VTK points (mm) agree with the table's.

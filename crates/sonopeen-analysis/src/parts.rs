@@ -24,9 +24,11 @@ pub struct PartImpacts {
     pub area_mm2: Vec<f64>,
     pub centroid_mm: Vec<[f64; 3]>,
     pub normal: Vec<[f64; 3]>,
-    /// Per triangle: impacts (on it, or on the edges and vertices it reports: each edge and
-    /// vertex is reported by one triangle that holds it), those inside the triangle (on its
-    /// face), Σ v_n (m/s), Σ v_n² (m²/s²), Σ kinetic energy at impact (J).
+    /// Per triangle: impacts, those inside the triangle (on its face), Σ v_n (m/s), Σ v_n²
+    /// (m²/s²), Σ kinetic energy at impact (J). An impact on an edge counts ½ on each of the
+    /// two triangles that share it, one on a vertex 1/k on each of the k triangles around it:
+    /// the recording names one triangle that holds the edge or vertex, and giving it all
+    /// would bias the map towards the reporting triangles.
     pub impacts: Vec<f64>,
     pub face_impacts: Vec<f64>,
     pub sum_v_normal: Vec<f64>,
@@ -39,6 +41,11 @@ pub struct PartImpacts {
     pub duration_s: f64,
     #[serde(skip)]
     pub mesh: Arc<TriMesh>,
+    /// The triangles around each edge (by its vertices, lower index first) and vertex.
+    #[serde(skip)]
+    edge_triangles: std::collections::HashMap<[u32; 2], Vec<u32>>,
+    #[serde(skip)]
+    vertex_triangles: Vec<Vec<u32>>,
 }
 
 impl PartImpacts {
@@ -67,7 +74,55 @@ impl PartImpacts {
             v_normal: Distribution::new(&format!("normal impact speed on {}, m/s", part.name), 0.0, 10.0, speed_bin_m_s),
             angle: Distribution::new(&format!("impact angle on {}, deg", part.name), 0.0, 90.0, angle_bin_deg),
             duration_s,
+            edge_triangles: {
+                let mut m: std::collections::HashMap<[u32; 2], Vec<u32>> = std::collections::HashMap::new();
+                for (k, t) in mesh.triangles.iter().enumerate() {
+                    for e in 0..3 {
+                        let (a, b) = (t[e], t[(e + 1) % 3]);
+                        m.entry([a.min(b), a.max(b)]).or_default().push(k as u32);
+                    }
+                }
+                m
+            },
+            vertex_triangles: {
+                let mut v = vec![Vec::new(); mesh.vertices.len()];
+                for (k, t) in mesh.triangles.iter().enumerate() {
+                    for &i in t {
+                        v[i as usize].push(k as u32);
+                    }
+                }
+                v
+            },
             mesh,
+        }
+    }
+
+    /// The triangles an impact on triangle k at contact point q counts on, with their
+    /// shares: k alone inside it; the two triangles of the edge it lies on; the triangles
+    /// around the vertex it lies at (coordinates within 10⁻⁹ of 0 count as on the boundary).
+    fn shares(&self, k: usize, q: [f64; 3], out: &mut Vec<(u32, f64)>) {
+        out.clear();
+        let t = self.mesh.triangles[k];
+        let l = crate::tables::barycentric(&self.mesh.triangle(k), q);
+        let on: Vec<usize> = (0..3).filter(|&a| l[a] <= 1e-9).collect();
+        let around: &[u32] = match on.as_slice() {
+            // On the edge opposite vertex a: between the other two.
+            [a] => {
+                let (u, v) = (t[(a + 1) % 3], t[(a + 2) % 3]);
+                self.edge_triangles.get(&[u.min(v), u.max(v)]).map_or(&[], |v| v.as_slice())
+            }
+            // At the vertex whose coordinate is not 0.
+            [a, b] => {
+                let c = 3 - a - b;
+                &self.vertex_triangles[t[c] as usize]
+            }
+            _ => &[],
+        };
+        if around.is_empty() {
+            out.push((k as u32, 1.0));
+        } else {
+            let w = 1.0 / around.len() as f64;
+            out.extend(around.iter().map(|&j| (j, w)));
         }
     }
 
@@ -80,15 +135,23 @@ impl PartImpacts {
         let vn: Vec<f64> = mine.column("v_normal_m_s")?.f64()?.into_no_null_iter().collect();
         let ke: Vec<f64> = mine.column("kinetic_energy_j")?.f64()?.into_no_null_iter().collect();
         let on_face: Vec<f64> = mine.column("on_face_f64")?.f64()?.into_no_null_iter().collect();
+        let contact: Vec<Vec<f64>> =
+            ["contact_x_m", "contact_y_m", "contact_z_m"].iter().map(|c| Ok(mine.column(c)?.f64()?.into_no_null_iter().collect())).collect::<PolarsResult<_>>()?;
         let n = self.impacts.len();
-        let (impacts, face, s1, s2, se) = (&mut self.impacts, &mut self.face_impacts, &mut self.sum_v_normal, &mut self.sum_v_normal2, &mut self.sum_energy_j);
-        fold_bins_by(&mine, "triangle", n, |k, row| {
-            impacts[k] += 1.0;
-            face[k] += on_face[row];
-            s1[k] += vn[row];
-            s2[k] += vn[row] * vn[row];
-            se[k] += ke[row];
-        })?;
+        let mut rows: Vec<(usize, usize)> = Vec::with_capacity(mine.height());
+        fold_bins_by(&mine, "triangle", n, |k, row| rows.push((k, row)))?;
+        let mut shares = Vec::new();
+        for (k, row) in rows {
+            self.face_impacts[k] += on_face[row];
+            self.shares(k, [contact[0][row], contact[1][row], contact[2][row]], &mut shares);
+            for &(j, w) in &shares {
+                let j = j as usize;
+                self.impacts[j] += w;
+                self.sum_v_normal[j] += w * vn[row];
+                self.sum_v_normal2[j] += w * vn[row] * vn[row];
+                self.sum_energy_j[j] += w * ke[row];
+            }
+        }
         self.v_normal.add(&mine, lit(true), col("v_normal_m_s"))?;
         self.angle.add(&mine, lit(true), col("angle_deg"))
     }
@@ -239,11 +302,11 @@ impl PartImpacts {
             name: self.name.clone(),
             triangles: self.impacts.len(),
             area_mm2: area,
-            impacts: total as u64,
+            impacts: total.round() as u64,
             mean_density_per_mm2_s: mean,
             mean_density_err_per_mm2_s: total.sqrt() / (area * self.duration_s),
             density_cv: var.sqrt() / mean,
-            face_impacts: self.face_impacts.iter().sum::<f64>() as u64,
+            face_impacts: self.face_impacts.iter().sum::<f64>().round() as u64,
             area_hit_fraction: hit / area,
             mean_v_normal_m_s: self.v_normal.mean,
             mean_angle_deg: self.angle.mean,

@@ -150,6 +150,7 @@ struct PartColumns {
     angle_deg: Vec<f64>,
     kinetic_energy_j: Vec<f64>,
     on_face: Vec<bool>,
+    contact_m: [Vec<f64>; 3],
 }
 
 impl PartColumns {
@@ -163,6 +164,9 @@ impl PartColumns {
             f64_column("angle_deg", c.angle_deg),
             f64_column("kinetic_energy_j", c.kinetic_energy_j),
             Column::new("on_face".into(), c.on_face),
+            f64_column("contact_x_m", c.contact_m[0].clone()),
+            f64_column("contact_y_m", c.contact_m[1].clone()),
+            f64_column("contact_z_m", c.contact_m[2].clone()),
         ])
     }
 }
@@ -171,11 +175,17 @@ impl PartColumns {
 /// each barycentric coordinate, λ_a = ((b − q) × (c − q)) · n / |n|² and its cyclic
 /// versions with n = (b − a) × (c − a), exceeds 10⁻⁹.
 fn inside_triangle(t: &sonopeen_geometry::sphere_triangle::Triangle, q: [f64; 3]) -> bool {
+    barycentric(t, q).iter().all(|&l| l > 1e-9)
+}
+
+/// The barycentric coordinates (λ_a, λ_b, λ_c) of a point q of triangle abc:
+/// λ_a = ((b − q) × (c − q)) · n / |n|², and cyclically, with n = (b − a) × (c − a).
+pub(crate) fn barycentric(t: &sonopeen_geometry::sphere_triangle::Triangle, q: [f64; 3]) -> [f64; 3] {
     use sonopeen_geometry::vector::{cross, dot, sub};
     let n = t.scaled_normal();
     let nn = dot(n, n);
     let [a, b, c] = t.vertices();
-    [(b, c), (c, a), (a, b)].iter().all(|&(u, v)| dot(cross(sub(u, q), sub(v, q)), n) / nn > 1e-9)
+    [(b, c), (c, a), (a, b)].map(|(u, v)| dot(cross(sub(u, q), sub(v, q)), n) / nn)
 }
 
 /// A column that takes the vector over, without a copy.
@@ -322,6 +332,9 @@ impl ImpactRows {
             p.angle_deg.push(vt.atan2(vn).to_degrees());
             p.kinetic_energy_j.push(kinetic_energy);
             p.on_face.push(inside_triangle(&self.meshes[part].triangle(e.record.j as usize), e.contact));
+            for a in 0..3 {
+                p.contact_m[a].push(e.contact[a]);
+            }
             if !self.full {
                 return;
             }
@@ -352,7 +365,8 @@ impl ImpactRows {
 
     /// The part-impact rows so far (columns `time_s`, `part`, `triangle`, `v_normal_m_s`,
     /// `angle_deg`, `kinetic_energy_j`, `on_face`: the contact lies inside the triangle, not
-    /// on one of its edges or vertices); that builder starts again empty.
+    /// on one of its edges or vertices; `contact_x_m`, `contact_y_m`, `contact_z_m`: the
+    /// contact point); that builder starts again empty.
     pub fn take_parts(&mut self) -> PolarsResult<DataFrame> {
         self.parts.take()
     }

@@ -518,7 +518,7 @@ restitution = { law = "constant", c = 1.0 }
     // The per-triangle table and the VTK file carry the same impacts.
     let table = part.table().unwrap();
     let total: f64 = table.column("impacts").unwrap().f64().unwrap().into_no_null_iter().sum();
-    assert_eq!(total as u64, h.impacts);
+    assert_eq!(total.round() as u64, h.impacts);
     let out = temp("cube-report");
     let files = sonopeen_analysis::report::write_one(&a, "cube", &out).unwrap();
     let vtk = files.iter().find(|f| f.extension().is_some_and(|e| e == "vtk")).expect("a VTK file");
