@@ -10,7 +10,7 @@
 #                                                     # deterministic run (what CI does)
 #
 # Seeds: small real recordings made by `sonopeen run` (every channel and record kind, both
-# compressions), and the corpus of earlier runs in corpus/reader (not committed). A crash
+# compressions, one with a part's mesh attachment), and the corpus of earlier runs in corpus/reader (not committed). A crash
 # lands in artifacts/reader/; reproduce it with
 #   RUSTC_BOOTSTRAP=1 cargo fuzz run reader --sanitizer none artifacts/reader/<file>
 set -euo pipefail
@@ -28,6 +28,13 @@ for mode in "" "--uncompressed"; do
     --set run.warmup_s=0 --duration 0.02 --keyframe-interval 0.005 --stats-interval 0.005 $mode --quiet \
     --out "$seeds/seed${mode:+-raw}.mcap" 2>/dev/null)
 done
+# And one with a part (a tetrahedron from an OBJ file): a mesh attachment and part impacts.
+printf 'v -5 -5 10\nv 5 -5 10\nv 0 5 10\nv 0 0 20\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n' > "$seeds/tetra.obj"
+{ sed -n '/^\[domain\]/,$p' "$root/data/presets/table1-n50.toml"
+  printf '\n[[parts]]\nname = "tetra"\nmesh = "tetra.obj"\nunit = "mm"\nrestitution = { law = "constant", c = 0.8 }\n'; } > "$seeds/part.toml"
+(cd "$root" && cargo run --release --locked -q -p sonopeen-cli -- run --config "$seeds/part.toml" --set shot.count=20 \
+  --set run.warmup_s=0 --duration 0.05 --keyframe-interval 0.01 --stats-interval 0.01 --quiet \
+  --out "$seeds/seed-part.mcap" 2>/dev/null)
 
 export RUSTC_BOOTSTRAP=1
 export CARGO_TARGET_DIR="${FUZZ_TARGET_DIR:-$HOME/.cache/sonopeen-fuzz-target}"
