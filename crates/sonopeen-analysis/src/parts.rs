@@ -74,25 +74,8 @@ impl PartImpacts {
             v_normal: Distribution::new(&format!("normal impact speed on {}, m/s", part.name), 0.0, 10.0, speed_bin_m_s),
             angle: Distribution::new(&format!("impact angle on {}, deg", part.name), 0.0, 90.0, angle_bin_deg),
             duration_s,
-            edge_triangles: {
-                let mut m: std::collections::HashMap<[u32; 2], Vec<u32>> = std::collections::HashMap::new();
-                for (k, t) in mesh.triangles.iter().enumerate() {
-                    for e in 0..3 {
-                        let (a, b) = (t[e], t[(e + 1) % 3]);
-                        m.entry([a.min(b), a.max(b)]).or_default().push(k as u32);
-                    }
-                }
-                m
-            },
-            vertex_triangles: {
-                let mut v = vec![Vec::new(); mesh.vertices.len()];
-                for (k, t) in mesh.triangles.iter().enumerate() {
-                    for &i in t {
-                        v[i as usize].push(k as u32);
-                    }
-                }
-                v
-            },
+            edge_triangles: mesh.edge_triangles().into_iter().collect(),
+            vertex_triangles: mesh.vertex_triangles(),
             mesh,
         }
     }
@@ -100,10 +83,11 @@ impl PartImpacts {
     /// The triangles an impact on triangle k at contact point q counts on, with their
     /// shares: k alone inside it; the two triangles of the edge it lies on; the triangles
     /// around the vertex it lies at (coordinates within 10⁻⁹ of 0 count as on the boundary).
-    fn shares(&self, k: usize, q: [f64; 3], out: &mut Vec<(u32, f64)>) {
+    /// Returns whether q lies inside the triangle.
+    fn shares(&self, k: usize, q: [f64; 3], out: &mut Vec<(u32, f64)>) -> bool {
         out.clear();
         let t = self.mesh.triangles[k];
-        let l = crate::tables::barycentric(&self.mesh.triangle(k), q);
+        let l = self.mesh.triangle(k).barycentric(q);
         let on: Vec<usize> = (0..3).filter(|&a| l[a] <= 1e-9).collect();
         let around: &[u32] = match on.as_slice() {
             // On the edge opposite vertex a: between the other two.
@@ -124,17 +108,17 @@ impl PartImpacts {
             let w = 1.0 / around.len() as f64;
             out.extend(around.iter().map(|&j| (j, w)));
         }
+        on.is_empty()
     }
 
     /// Folds a chunk of the part-impacts table (its rows of this part).
     pub fn add(&mut self, df: &DataFrame) -> Result<(), AnalysisError> {
-        let mine = df.clone().lazy().filter(col("part").eq(lit(self.index))).with_column(col("on_face").cast(DataType::Float64).alias("on_face_f64")).collect()?;
+        let mine = df.clone().lazy().filter(col("part").eq(lit(self.index))).collect()?;
         if mine.height() == 0 {
             return Ok(());
         }
         let vn: Vec<f64> = mine.column("v_normal_m_s")?.f64()?.into_no_null_iter().collect();
         let ke: Vec<f64> = mine.column("kinetic_energy_j")?.f64()?.into_no_null_iter().collect();
-        let on_face: Vec<f64> = mine.column("on_face_f64")?.f64()?.into_no_null_iter().collect();
         let contact: Vec<Vec<f64>> =
             ["contact_x_m", "contact_y_m", "contact_z_m"].iter().map(|c| Ok(mine.column(c)?.f64()?.into_no_null_iter().collect())).collect::<PolarsResult<_>>()?;
         let n = self.impacts.len();
@@ -142,8 +126,9 @@ impl PartImpacts {
         fold_bins_by(&mine, "triangle", n, |k, row| rows.push((k, row)))?;
         let mut shares = Vec::new();
         for (k, row) in rows {
-            self.face_impacts[k] += on_face[row];
-            self.shares(k, [contact[0][row], contact[1][row], contact[2][row]], &mut shares);
+            if self.shares(k, [contact[0][row], contact[1][row], contact[2][row]], &mut shares) {
+                self.face_impacts[k] += 1.0;
+            }
             for &(j, w) in &shares {
                 let j = j as usize;
                 self.impacts[j] += w;

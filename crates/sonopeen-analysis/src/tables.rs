@@ -149,13 +149,13 @@ struct PartColumns {
     v_normal_m_s: Vec<f64>,
     angle_deg: Vec<f64>,
     kinetic_energy_j: Vec<f64>,
-    on_face: Vec<bool>,
     contact_m: [Vec<f64>; 3],
 }
 
 impl PartColumns {
     fn take(&mut self) -> PolarsResult<DataFrame> {
         let c = std::mem::take(self);
+        let [cx, cy, cz] = c.contact_m;
         DataFrame::new_infer_height(vec![
             f64_column("time_s", c.time_s),
             UInt32Chunked::from_vec("part".into(), c.part).into_column(),
@@ -163,29 +163,11 @@ impl PartColumns {
             f64_column("v_normal_m_s", c.v_normal_m_s),
             f64_column("angle_deg", c.angle_deg),
             f64_column("kinetic_energy_j", c.kinetic_energy_j),
-            Column::new("on_face".into(), c.on_face),
-            f64_column("contact_x_m", c.contact_m[0].clone()),
-            f64_column("contact_y_m", c.contact_m[1].clone()),
-            f64_column("contact_z_m", c.contact_m[2].clone()),
+            f64_column("contact_x_m", cx),
+            f64_column("contact_y_m", cy),
+            f64_column("contact_z_m", cz),
         ])
     }
-}
-
-/// Whether a contact point lies inside its triangle rather than on an edge or a vertex:
-/// each barycentric coordinate, λ_a = ((b − q) × (c − q)) · n / |n|² and its cyclic
-/// versions with n = (b − a) × (c − a), exceeds 10⁻⁹.
-fn inside_triangle(t: &sonopeen_geometry::sphere_triangle::Triangle, q: [f64; 3]) -> bool {
-    barycentric(t, q).iter().all(|&l| l > 1e-9)
-}
-
-/// The barycentric coordinates (λ_a, λ_b, λ_c) of a point q of triangle abc:
-/// λ_a = ((b − q) × (c − q)) · n / |n|², and cyclically, with n = (b − a) × (c − a).
-pub(crate) fn barycentric(t: &sonopeen_geometry::sphere_triangle::Triangle, q: [f64; 3]) -> [f64; 3] {
-    use sonopeen_geometry::vector::{cross, dot, sub};
-    let n = t.scaled_normal();
-    let nn = dot(n, n);
-    let [a, b, c] = t.vertices();
-    [(b, c), (c, a), (a, b)].map(|(u, v)| dot(cross(sub(u, q), sub(v, q)), n) / nn)
 }
 
 /// A column that takes the vector over, without a copy.
@@ -226,8 +208,6 @@ pub struct ImpactRows {
     impacts: u64,
     cols: ImpactColumns,
     parts: PartColumns,
-    /// The parts' placed meshes, to tell face impacts from edge and vertex ones.
-    meshes: Vec<std::sync::Arc<sonopeen_geometry::TriMesh>>,
 }
 
 impl ImpactRows {
@@ -241,7 +221,6 @@ impl ImpactRows {
             impacts: 0,
             cols: ImpactColumns::default(),
             parts: PartColumns::default(),
-            meshes: rec.config().parts.iter().map(|p| p.placed.clone()).collect(),
         }
     }
 
@@ -331,7 +310,6 @@ impl ImpactRows {
             p.v_normal_m_s.push(vn);
             p.angle_deg.push(vt.atan2(vn).to_degrees());
             p.kinetic_energy_j.push(kinetic_energy);
-            p.on_face.push(inside_triangle(&self.meshes[part].triangle(e.record.j as usize), e.contact));
             for a in 0..3 {
                 p.contact_m[a].push(e.contact[a]);
             }
@@ -364,8 +342,7 @@ impl ImpactRows {
     }
 
     /// The part-impact rows so far (columns `time_s`, `part`, `triangle`, `v_normal_m_s`,
-    /// `angle_deg`, `kinetic_energy_j`, `on_face`: the contact lies inside the triangle, not
-    /// on one of its edges or vertices; `contact_x_m`, `contact_y_m`, `contact_z_m`: the
+    /// `angle_deg`, `kinetic_energy_j`, `contact_x_m`, `contact_y_m`, `contact_z_m`: the
     /// contact point); that builder starts again empty.
     pub fn take_parts(&mut self) -> PolarsResult<DataFrame> {
         self.parts.take()

@@ -1,7 +1,7 @@
 //! Mesh files of parts: STL (binary or ASCII, read by `stl_io`) and Wavefront OBJ (read by
 //! `tobj`), into a checked [`TriMesh`] in the file's own units.
 
-use sonopeen_geometry::{MeshError, TriMesh};
+use sonopeen_geometry::TriMesh;
 use std::io::Cursor;
 
 /// Reads a mesh file's bytes; `name` decides the format by its extension (`.stl`,
@@ -9,28 +9,28 @@ use std::io::Cursor;
 /// which triangle, for the caller to prefix with the file's name.
 pub fn parse(bytes: &[u8], name: &str) -> Result<TriMesh, String> {
     let ext = std::path::Path::new(name).extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let mesh = match ext.as_deref() {
+    let (vertices, triangles) = match ext.as_deref() {
         Some("stl") => stl(bytes)?,
         Some("obj") => obj(bytes)?,
         _ => return Err("a mesh file must be STL (.stl) or Wavefront OBJ (.obj)".into()),
     };
-    mesh.map_err(|e: MeshError| e.to_string())
+    TriMesh::new(vertices, triangles).map_err(|e| e.to_string())
 }
 
-fn stl(bytes: &[u8]) -> Result<Result<TriMesh, MeshError>, String> {
+/// Vertices and triangles as a file holds them.
+type Indexed = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
+fn stl(bytes: &[u8]) -> Result<Indexed, String> {
     if bytes.is_empty() {
         return Err("the file is empty".into());
     }
     let indexed = stl_io::read_stl(&mut Cursor::new(bytes)).map_err(|e| format!("not a readable STL file: {e}"))?;
     let vertices = indexed.vertices.iter().map(|v| v.0.map(f64::from)).collect();
-    let mut triangles = Vec::with_capacity(indexed.faces.len());
-    for f in &indexed.faces {
-        triangles.push(f.vertices.map(|i| i as u32));
-    }
-    Ok(TriMesh::new(vertices, triangles))
+    let triangles = indexed.faces.iter().map(|f| f.vertices.map(|i| i as u32)).collect();
+    Ok((vertices, triangles))
 }
 
-fn obj(bytes: &[u8]) -> Result<Result<TriMesh, MeshError>, String> {
+fn obj(bytes: &[u8]) -> Result<Indexed, String> {
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
     // Materials are not needed: every .mtl reference resolves to none.
     let (models, _) = tobj::load_obj_buf(&mut Cursor::new(bytes), &options, |_| Ok(Default::default()))
@@ -45,7 +45,7 @@ fn obj(bytes: &[u8]) -> Result<Result<TriMesh, MeshError>, String> {
     if triangles.is_empty() {
         return Err("the OBJ file has no faces".into());
     }
-    Ok(TriMesh::new(vertices, triangles))
+    Ok((vertices, triangles))
 }
 
 /// SHA-256 of a file's bytes, lower-case hexadecimal.

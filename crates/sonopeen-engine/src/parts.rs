@@ -169,30 +169,17 @@ impl Features {
                 }
                 features.push(Feature { shape, part: p as u32, triangle: triangle as u32, lo, hi });
             };
-            // A triangle holding each vertex and each edge, the first in mesh order.
-            let mut vertex_owner = vec![u32::MAX; mesh.vertices.len()];
-            for (k, t) in mesh.triangles.iter().enumerate() {
+            for k in 0..mesh.triangles.len() {
                 let tri = mesh.triangle(k);
                 add(Shape::Face(tri, tri.scaled_normal()), k);
-                for &v in t {
-                    if vertex_owner[v as usize] == u32::MAX {
-                        vertex_owner[v as usize] = k as u32;
-                    }
-                }
             }
-            let mut edge_owner = std::collections::HashMap::new();
-            for (k, t) in mesh.triangles.iter().enumerate() {
-                for e in 0..3 {
-                    let (a, b) = (t[e], t[(e + 1) % 3]);
-                    edge_owner.entry([a.min(b), a.max(b)]).or_insert(k);
-                }
-            }
-            for e in mesh.edges() {
+            // Each edge and vertex is reported as hit on the first triangle that holds it.
+            for (e, around) in mesh.edge_triangles() {
                 // The lower vertex index first, so that each edge is solved one way only.
-                add(Shape::Edge(mesh.vertices[e[0] as usize], mesh.vertices[e[1] as usize]), edge_owner[&e]);
+                add(Shape::Edge(mesh.vertices[e[0] as usize], mesh.vertices[e[1] as usize]), around[0] as usize);
             }
-            for (v, &owner) in vertex_owner.iter().enumerate() {
-                if owner != u32::MAX {
+            for (v, around) in mesh.vertex_triangles().iter().enumerate() {
+                if let Some(&owner) = around.first() {
                     add(Shape::Vertex(mesh.vertices[v]), owner as usize);
                 }
             }
@@ -299,18 +286,18 @@ impl Features {
         (f.part, f.triangle)
     }
 
-    /// Smallest distance from p to any part's triangles, over the features listed in `cell`
-    /// (all of them when `cell` is `None`).
-    pub fn distance(&self, p: Vec3, cell: Option<usize>) -> f64 {
-        let mut best = f64::INFINITY;
-        let mut visit = |f: u32| {
+    /// The face listed in `cell` nearest to p: its distance, the feature, and p minus the
+    /// face's closest point (`None` when the cell lists no face).
+    pub fn nearest_face(&self, p: Vec3, cell: usize) -> Option<(f64, u32, Vec3)> {
+        let mut best: Option<(f64, u32, Vec3)> = None;
+        for &f in self.in_cell(cell) {
             if self.is_face(f) {
-                best = best.min(norm(sub(p, self.closest_point(f, p))));
+                let d = sub(p, self.closest_point(f, p));
+                let dist = norm(d);
+                if best.is_none_or(|b| dist < b.0) {
+                    best = Some((dist, f, d));
+                }
             }
-        };
-        match cell {
-            Some(c) => self.in_cell(c).iter().for_each(|&f| visit(f)),
-            None => (0..self.features.len() as u32).for_each(visit),
         }
         best
     }

@@ -496,7 +496,9 @@ impl Simulation {
             }
             if !self.features.is_empty() {
                 let cell = self.grid.index(self.ucell[i]).expect("a sphere's cell is in the grid");
-                worst = worst.max((self.half_sigma - self.features.distance(si.r, Some(cell))) / sigma);
+                if let Some((dist, _, _)) = self.features.nearest_face(si.r, cell) {
+                    worst = worst.max((self.half_sigma - dist) / sigma);
+                }
             }
             let c = self.ucell[i];
             for dz in -1..=1 {
@@ -1235,10 +1237,6 @@ impl Simulation {
     fn sliding_part_time(&self, i: usize, best: &mut (f64, u32, u32), t_end: f64) {
         let p = &self.p[i];
         let cell = p.cell as usize;
-        let faces = self.features.in_cell(cell);
-        if !faces.iter().any(|&f| self.features.is_face(f)) {
-            return;
-        }
         let t_end = t_end.min(best.0);
         let mut tau = p.t.max(self.search_from);
         if tau >= t_end {
@@ -1253,17 +1251,7 @@ impl Simulation {
         for _ in 0..SLIDE_SEARCH_ITERATIONS {
             let (r, v) = self.at(i, tau);
             // The nearest face and the rate at which the distance to it changes.
-            let mut near = (f64::INFINITY, 0u32, [0.0; 3]);
-            for &f in faces {
-                if self.features.is_face(f) {
-                    let d = sub(r, self.features.closest_point(f, r));
-                    let dist = dot(d, d).sqrt();
-                    if dist < near.0 {
-                        near = (dist, f, d);
-                    }
-                }
-            }
-            let (dist, f, d) = near;
+            let Some((dist, f, d)) = self.features.nearest_face(r, cell) else { return };
             let rate = dot(d, v) / dist;
             let gap = dist - self.half_sigma;
             if gap <= tol && rate < 0.0 {
@@ -1446,13 +1434,13 @@ fn set_flag(flags: &mut [bool], count: &mut usize, i: usize, on: bool) {
 #[inline]
 fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f64; 3]) {
     let to = to.max(from);
-    let (a, _) = flight.at(from);
-    let (b, _) = flight.at(if to.is_finite() { to } else { from });
-    let mut lo = [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])];
-    let mut hi = [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
     if !to.is_finite() {
         return ([f64::NEG_INFINITY; 3], [f64::INFINITY; 3]);
     }
+    let (a, _) = flight.at(from);
+    let (b, _) = flight.at(to);
+    let mut lo = [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])];
+    let mut hi = [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
     if flight.g > 0.0 {
         let apex = flight.v[2] / flight.g;
         if apex > from && apex < to {

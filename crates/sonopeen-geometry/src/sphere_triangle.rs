@@ -97,6 +97,16 @@ impl Triangle {
         [a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w]
     }
 
+    /// The barycentric coordinates (λ_a, λ_b, λ_c) of the projection of q on the
+    /// triangle's plane: λ_a = ((b − q) × (c − q)) · n / |n|², and cyclically, with
+    /// n = [`Triangle::scaled_normal`].
+    pub fn barycentric(&self, q: Vec3) -> [f64; 3] {
+        let n = self.scaled_normal();
+        let nn = dot(n, n);
+        let [a, b, c] = self.vertices();
+        [(b, c), (c, a), (a, b)].map(|(u, v)| dot(cross(sub(u, q), sub(v, q)), n) / nn)
+    }
+
     /// Whether p projects inside the closed triangle, given n = [`Triangle::scaled_normal`].
     #[inline]
     pub fn projects_inside(&self, p: Vec3, n: Vec3) -> bool {

@@ -121,15 +121,34 @@ impl TriMesh {
 
     /// The distinct edges, each once as (lower index, higher index), in order of first use.
     pub fn edges(&self) -> Vec<[u32; 2]> {
-        let mut seen = HashMap::new();
-        let mut out = Vec::new();
-        for t in &self.triangles {
+        self.edge_triangles().into_iter().map(|(e, _)| e).collect()
+    }
+
+    /// The distinct edges (as [`TriMesh::edges`]), each with the triangles that hold it, in
+    /// mesh order.
+    pub fn edge_triangles(&self) -> Vec<([u32; 2], Vec<u32>)> {
+        let mut index: HashMap<[u32; 2], usize> = HashMap::new();
+        let mut out: Vec<([u32; 2], Vec<u32>)> = Vec::new();
+        for (k, t) in self.triangles.iter().enumerate() {
             for e in 0..3 {
                 let (a, b) = (t[e], t[(e + 1) % 3]);
                 let key = [a.min(b), a.max(b)];
-                seen.entry(key).or_insert_with(|| {
-                    out.push(key);
+                let slot = *index.entry(key).or_insert_with(|| {
+                    out.push((key, Vec::new()));
+                    out.len() - 1
                 });
+                out[slot].1.push(k as u32);
+            }
+        }
+        out
+    }
+
+    /// For each vertex, the triangles that hold it, in mesh order.
+    pub fn vertex_triangles(&self) -> Vec<Vec<u32>> {
+        let mut out = vec![Vec::new(); self.vertices.len()];
+        for (k, t) in self.triangles.iter().enumerate() {
+            for &v in t {
+                out[v as usize].push(k as u32);
             }
         }
         out

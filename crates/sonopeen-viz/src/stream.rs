@@ -132,12 +132,9 @@ struct Batch {
     positions: Vec<[f32; 3]>,
     colors: Vec<u32>,
     sonotrode_z: Vec<f32>,
-    mark_positions: Vec<[f32; 3]>,
-    mark_colors: Vec<u32>,
-    mark_counts: Vec<usize>,
-    part_mark_positions: Vec<[f32; 3]>,
-    part_mark_colors: Vec<u32>,
-    part_mark_counts: Vec<usize>,
+    /// The cover's and the parts' impact marks shown in each frame.
+    cover_marks: MarkColumns,
+    part_marks: MarkColumns,
     rate_cover: Vec<f64>,
     rate_sonotrode: Vec<f64>,
     kinetic_energy: Vec<f64>,
@@ -379,22 +376,8 @@ impl Stream {
         b.rate_cover.push(rate(&mut self.cover_times));
         b.rate_sonotrode.push(rate(&mut self.sonotrode_times));
         let life = self.options.mark_lifetime_s;
-        while self.marks.front().is_some_and(|m| m.0 <= t - life) {
-            self.marks.pop_front();
-        }
-        b.mark_counts.push(self.marks.len());
-        for m in &self.marks {
-            b.mark_positions.push(m.1);
-            b.mark_colors.push(m.2);
-        }
-        while self.part_marks.front().is_some_and(|m| m.0 <= t - life) {
-            self.part_marks.pop_front();
-        }
-        b.part_mark_counts.push(self.part_marks.len());
-        for m in &self.part_marks {
-            b.part_mark_positions.push(m.1);
-            b.part_mark_colors.push(m.2);
-        }
+        b.cover_marks.frame(&mut self.marks, t - life);
+        b.part_marks.frame(&mut self.part_marks, t - life);
         self.first_time.get_or_insert(t);
         self.stats.frames += 1;
         self.stats.sphere_points += n as u64;
@@ -424,14 +407,7 @@ impl Stream {
                 .with_colors(b.colors.into_iter().map(Color::from_u32))
                 .columns(std::iter::repeat_n(per_frame, n))?,
         )?;
-        rec.send_columns(
-            paths::COVER_IMPACTS,
-            timelines(),
-            Points3D::update_fields()
-                .with_positions(b.mark_positions)
-                .with_colors(b.mark_colors.into_iter().map(Color::from_u32))
-                .columns(b.mark_counts.iter().copied())?,
-        )?;
+        rec.send_columns(paths::COVER_IMPACTS, timelines(), b.cover_marks.columns()?)?;
         rec.send_columns(
             paths::SONOTRODE,
             timelines(),
@@ -448,14 +424,7 @@ impl Stream {
             rec.send_columns(path, timelines(), Scalars::update_fields().with_scalars(values).columns_of_unit_batches()?)?;
         }
         if !self.parts.is_empty() {
-            rec.send_columns(
-                paths::PART_IMPACTS,
-                timelines(),
-                Points3D::update_fields()
-                    .with_positions(b.part_mark_positions)
-                    .with_colors(b.part_mark_colors.into_iter().map(Color::from_u32))
-                    .columns(b.part_mark_counts.iter().copied())?,
-            )?;
+            rec.send_columns(paths::PART_IMPACTS, timelines(), b.part_marks.columns()?)?;
             // The parts coloured by the impact density accumulated since the stream began,
             // once per batch, at its last frame.
             let (t, frame) = (b.times[n - 1], b.frames[n - 1]);
@@ -484,6 +453,33 @@ impl Stream {
     }
 }
 
+/// Impact marks, frame by frame: all positions and colours, and how many each frame has.
+#[derive(Default)]
+struct MarkColumns {
+    positions: Vec<[f32; 3]>,
+    colors: Vec<u32>,
+    counts: Vec<usize>,
+}
+
+impl MarkColumns {
+    /// Drops the marks made before `since`, and adds those left as one frame's.
+    fn frame(&mut self, marks: &mut VecDeque<(f64, [f32; 3], u32)>, since: f64) {
+        while marks.front().is_some_and(|m| m.0 <= since) {
+            marks.pop_front();
+        }
+        self.counts.push(marks.len());
+        for m in marks.iter() {
+            self.positions.push(m.1);
+            self.colors.push(m.2);
+        }
+    }
+
+    /// The frames as Rerun columns of points.
+    fn columns(self) -> Result<impl Iterator<Item = rerun::SerializedComponentColumn>, rerun::SerializationError> {
+        Points3D::update_fields().with_positions(self.positions).with_colors(self.colors.into_iter().map(Color::from_u32)).columns(self.counts)
+    }
+}
+
 /// A part as the stream shows it.
 struct PartShown {
     name: String,
@@ -499,12 +495,7 @@ struct PartShown {
 impl PartShown {
     fn new(p: &sonopeen_engine::Part) -> PartShown {
         let mesh = p.placed.clone();
-        let mut around = vec![Vec::new(); mesh.vertices.len()];
-        for (k, t) in mesh.triangles.iter().enumerate() {
-            for &v in t {
-                around[v as usize].push(k as u32);
-            }
-        }
+        let around = mesh.vertex_triangles();
         PartShown {
             name: p.name.clone(),
             path: format!("{}/{}", paths::PARTS, p.name),
