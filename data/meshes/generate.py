@@ -12,6 +12,9 @@ pin.stl -- a cylindrical pin with a shoulder fillet, the test part of issue 11: 
     radius 10 mm and 5 mm thick. Its top face is z = 25 mm, its end z = 0: hung from the Table 1
     cover (H = 40 mm) with translate_m = [0, 0, 0.015]. A surface of revolution: 128 segments
     around, 10 752 triangles.
+
+cylinder.stl -- the paper's chamber (R = 35 mm, H = 40 mm) as a closed mesh of its cavity, for
+    validating mesh chambers against the analytic cylinder (see cylinder() below).
 """
 import math
 import struct
@@ -77,7 +80,45 @@ def pin():
     return revolve(profile, 128)
 
 
+def cylinder():
+    """The paper's chamber as a mesh: its cavity, a cylinder of radius 35 mm and height 40 mm (a
+    regular 1024-gon with its vertices on the circle, so that the walls lie at most
+    R (1 - cos(pi/1024)) = 0.16 um inside it), floor at z = 0. The cover is cut into rings whose
+    point count halves inwards (1024, 512, ..., 8), each ring about as far inside the last as
+    its points are apart, so its triangles are well shaped and few; the floor is a fan (the
+    sonotrode replaces it). Facets this fine matter: against a 256-gon the shot's pair collision
+    rate came out 0.3 % above the analytic chamber's (a sphere moving along the wall meets every
+    facet, and each impact takes c_T of its tangential speed); against the 1024-gon it agrees."""
+    radius, height, n = 35.0, 40.0, 1024
+
+    def ring(r, count, z):
+        return [(r * math.cos(2 * math.pi * k / count), r * math.sin(2 * math.pi * k / count), z) for k in range(count)]
+
+    bottom, top = ring(radius, n, 0.0), ring(radius, n, height)
+    tris = []
+    for k in range(n):
+        k1 = (k + 1) % n
+        tris.append((bottom[k], bottom[k1], top[k1]))
+        tris.append((bottom[k], top[k1], top[k]))
+        tris.append(((0.0, 0.0, 0.0), bottom[k1], bottom[k]))
+    outer, r, count = top, radius, n
+    while count > 8:
+        r -= 2 * math.pi * r / count * math.sqrt(3) / 2
+        inner = ring(r, count // 2, height)
+        for j in range(count // 2):
+            a0, a1, a2 = outer[2 * j], outer[2 * j + 1], outer[(2 * j + 2) % count]
+            b0, b1 = inner[j], inner[(j + 1) % (count // 2)]
+            tris += [(a0, a1, b0), (a1, a2, b1), (a1, b1, b0)]
+        outer, count = inner, count // 2
+    for k in range(count):
+        tris.append((outer[k], outer[(k + 1) % count], (0.0, 0.0, height)))
+    return tris
+
+
 if __name__ == "__main__":
     tris = pin()
     write_stl(HERE / "pin.stl", tris, "sonopeen pin with shoulder fillet, mm (data/meshes/generate.py)")
     print(f"pin.stl: {len(tris)} triangles")
+    tris = cylinder()
+    write_stl(HERE / "cylinder.stl", tris, "sonopeen: the paper's chamber, R 35 mm H 40 mm, mm (data/meshes/generate.py)")
+    print(f"cylinder.stl: {len(tris)} triangles")

@@ -1,8 +1,8 @@
-"""Reads a sonopeen recording (format 2) with the official `mcap` Python package and numpy,
+"""Reads a sonopeen recording (format 3) with the official `mcap` Python package and numpy,
 decoding the records from the layouts documented in crates/sonopeen-record/FORMAT.md and
-nothing else, and checks the result against `sonopeen info --json`. With parts, it also
-decodes each part's mesh attachment and checks every part impact against its triangle: the
-centre lies σ/2 from the triangle's closest point.
+nothing else, and checks the result against `sonopeen info --json`. With parts, or in a prism
+or mesh chamber, it also decodes the mesh attachments and checks every impact that names a
+triangle against it: the centre lies σ/2 from the triangle's closest point.
 
     python3 tests/interop/read_recording.py RUN.mcap INFO.json
 """
@@ -111,7 +111,7 @@ def main(path, info_path):
     with open(path, "rb") as f:
         reader = make_reader(f)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        assert meta["sonopeen"]["format_version"] == "2", meta
+        assert meta["sonopeen"]["format_version"] == "3", meta
         config = tomllib.loads(meta["sonopeen"]["config_toml"])
         n = config["shot"]["count"]
         g = config.get("gravity", {}).get("g_m_s2", 9.81)
@@ -120,11 +120,15 @@ def main(path, info_path):
         worst_gap = 0.0
         parts = config.get("parts", [])
         meshes = {a.name: read_mesh(a.data) for a in reader.iter_attachments()}
+        # A prism's or mesh chamber's cavity: its side-wall and cover impacts name its triangles.
+        cavity = meshes.get("chamber.mesh")
+        assert (cavity is not None) == (config["domain"]["kind"] in ("prism", "mesh")), config["domain"]
         meshes = [meshes[f"parts/{k}.mesh"] for k in range(len(parts))]
+        wall_hits = 0
         for schema, channel, message in reader.iter_messages():
             data = message.data
             if channel.topic == "/collisions":
-                assert schema.name == "sonopeen.CollisionBlock.v2"
+                assert schema.name == "sonopeen.CollisionBlock.v3"
                 count = int(np.frombuffer(data[:8], "<u8")[0])
                 block = np.frombuffer(data[8:], dtype=COLLISION)
                 assert len(block) == count
@@ -132,11 +136,15 @@ def main(path, info_path):
                     replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma)
                 for e in block:
                     r = replay.apply(e)
-                    if e["kind"] >= 4 and (e["flags"] & 2) == 0:
-                        vertices, triangles = meshes[e["kind"] - 4]
+                    on_triangle = e["kind"] >= 4 or (e["kind"] in (1, 2) and e["j"] != 0xFFFFFFFF)
+                    if on_triangle and (e["flags"] & 2) == 0:
+                        vertices, triangles = meshes[e["kind"] - 4] if e["kind"] >= 4 else cavity
                         a, b, c = vertices[triangles[e["j"]]]
                         gap = np.linalg.norm(r - closest_point(r, a, b, c)) - 0.5 * sigma
                         worst_gap = max(worst_gap, abs(gap))
+                        wall_hits += e["kind"] < 4
+                    elif e["kind"] in (1, 2):
+                        assert cavity is None, "a wall impact in a mesh chamber names its triangle"
                 real = (block["flags"] & 2) == 0
                 grazing += int((~real).sum())
                 by_kind += np.bincount(np.minimum(block["kind"][real], 4), minlength=5)
@@ -145,7 +153,7 @@ def main(path, info_path):
                 times.append(block["time_s"][real])
                 assert message.log_time == round(block["time_s"][0] * 1e9)
             elif channel.topic == "/keyframes":
-                assert schema.name == "sonopeen.Keyframe.v2"
+                assert schema.name == "sonopeen.Keyframe.v3"
                 time_s = np.frombuffer(data[:8], "<f8")[0]
                 counters = np.frombuffer(data[8:80], dtype=COUNTERS)[0]
                 count = int(np.frombuffer(data[80:88], "<u8")[0])
@@ -157,7 +165,7 @@ def main(path, info_path):
                     first_spheres = spheres
                 keyframes += 1
             elif channel.topic == "/stats":
-                assert schema.name == "sonopeen.RunStats.v2" and len(data) == 96
+                assert schema.name == "sonopeen.RunStats.v3" and len(data) == 96
                 last_stats = np.frombuffer(data[:24], "<f8"), np.frombuffer(data[24:], dtype=COUNTERS)[0]
                 stats += 1
     times = np.concatenate(times)
@@ -167,7 +175,9 @@ def main(path, info_path):
     hits = np.concatenate(part_hits)
     for k, part in enumerate(parts):
         assert int((hits["kind"] == 4 + k).sum()) == info["by_part"][part["name"]]
-    # At each part impact the replayed centre lies σ/2 from the triangle named.
+    if cavity is not None:
+        assert wall_hits == by_kind[1] + by_kind[2], (wall_hits, by_kind)
+    # At each part or mesh-wall impact the replayed centre lies σ/2 from the triangle named.
     assert worst_gap < 1e-9 * sigma, worst_gap
     assert by_kind.sum() == info["collisions"]
     assert regularised == info["regularised"] and grazing == info["grazing"]
@@ -198,7 +208,7 @@ def main(path, info_path):
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
-          f"{stats} statistics, {len(hits)} part impacts (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor, "
+          f"{stats} statistics, {len(hits)} part impacts and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor, "
           f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
 
 

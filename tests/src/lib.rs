@@ -111,3 +111,19 @@ pub mod meshes {
         TriMesh::new(v, t).expect("an icosphere is a valid mesh")
     }
 }
+
+/// A chamber whose cavity is `mesh` (placed in metres, its floor at z = 0), otherwise as
+/// [`chamber`].
+pub fn mesh_chamber(n: u32, mesh: sonopeen_geometry::TriMesh, g: f64) -> Config {
+    let mut c = chamber(n, 1.0, 1.0, g);
+    c.domain = Domain::Mesh(MeshChamber {
+        mesh: String::new(),
+        mesh_sha256: String::new(),
+        unit: sonopeen_engine::parts::LengthUnit::Metre,
+        scale: 1.0,
+        rotate_deg: [0.0; 3],
+        translate_m: [0.0; 3],
+        placed: std::sync::Arc::new(mesh),
+    });
+    c
+}

@@ -121,14 +121,25 @@ pub struct RadialFrequency {
     /// Poisson error bars, √count / (area × time).
     pub error_per_mm2_s: Vec<f64>,
     pub duration_s: f64,
+    /// The area of each annulus that the centres reach, mm²: π (b² − a²) in the cylinder,
+    /// measured for a prism or mesh chamber ([`crate::section`]).
+    pub areas_mm2: Vec<f64>,
 }
 
 impl RadialFrequency {
     /// Empty counts over [0, r_max] in annuli of width dr (the last one ends at r_max).
     pub fn new(wall: &'static str, r_max_m: f64, dr_m: f64, duration_s: f64) -> RadialFrequency {
         let n = (r_max_m / dr_m).ceil().max(1.0) as usize;
-        let edges_mm = (0..=n).map(|k| 1e3 * (k as f64 * dr_m).min(r_max_m)).collect();
-        RadialFrequency { wall, edges_mm, counts: vec![0.0; n], n_per_mm2_s: vec![], error_per_mm2_s: vec![], duration_s }
+        let edges_mm: Vec<f64> = (0..=n).map(|k| 1e3 * (k as f64 * dr_m).min(r_max_m)).collect();
+        let areas_mm2 = edges_mm.windows(2).map(|w| std::f64::consts::PI * (w[1] * w[1] - w[0] * w[0])).collect();
+        RadialFrequency { wall, edges_mm, counts: vec![0.0; n], n_per_mm2_s: vec![], error_per_mm2_s: vec![], duration_s, areas_mm2 }
+    }
+
+    /// The same annuli with the areas the centres reach (see [`crate::section::Section`]).
+    pub fn with_areas(mut self, areas_mm2: Vec<f64>) -> RadialFrequency {
+        debug_assert_eq!(areas_mm2.len(), self.counts.len());
+        self.areas_mm2 = areas_mm2;
+        self
     }
 
     /// Adds the impacts of one chunk.
@@ -148,13 +159,18 @@ impl RadialFrequency {
         add_into(&mut self.counts, &other.counts);
     }
 
-    /// Turns counts into frequencies: N_k = count_k / (π (r_{k+1}² − r_k²) T).
+    /// Turns counts into frequencies: N_k = count_k / (A_k T), with A_k the annulus' area
+    /// (π (r_{k+1}² − r_k²) in the cylinder); NaN where the centres reach no area.
     pub fn finish(&mut self) {
         let t = self.duration_s;
         let (mut n, mut e) = (Vec::new(), Vec::new());
         for (k, &c) in self.counts.iter().enumerate() {
-            let (a, b) = (self.edges_mm[k], self.edges_mm[k + 1]);
-            let area = std::f64::consts::PI * (b * b - a * a);
+            let area = self.areas_mm2[k];
+            if area <= 0.0 {
+                n.push(f64::NAN);
+                e.push(f64::NAN);
+                continue;
+            }
             n.push(c / (area * t));
             e.push(c.sqrt() / (area * t));
         }
@@ -175,7 +191,7 @@ impl RadialFrequency {
             let mid = 0.5 * (lo + hi);
             if mid >= a_mm && mid < b_mm {
                 c += ck;
-                area += std::f64::consts::PI * (hi * hi - lo * lo);
+                area += self.areas_mm2[k];
             }
         }
         let t = self.duration_s;
@@ -312,14 +328,25 @@ pub struct FieldGrid {
     pub sum_vphi: Vec<f64>,
     pub sum_v2: Vec<f64>,
     pub frames: f64,
+    /// The area of each annulus of r that the centres reach, m² (π (b² − a²) in the
+    /// cylinder; measured on the sonotrode's plane for a prism or mesh chamber).
+    pub ring_areas_m2: Vec<f64>,
 }
 
 impl FieldGrid {
     pub fn new(r_max: f64, nr: usize, z_lo: f64, z_hi: f64, nz: usize) -> FieldGrid {
-        let r_edges_m = (0..=nr).map(|k| r_max * k as f64 / nr as f64).collect();
+        let r_edges_m: Vec<f64> = (0..=nr).map(|k| r_max * k as f64 / nr as f64).collect();
         let z_edges_m = (0..=nz).map(|k| z_lo + (z_hi - z_lo) * k as f64 / nz as f64).collect();
         let n = nr * nz;
-        FieldGrid { r_edges_m, z_edges_m, count: vec![0.0; n], sum_vr: vec![0.0; n], sum_vz: vec![0.0; n], sum_vphi: vec![0.0; n], sum_v2: vec![0.0; n], frames: 0.0 }
+        let ring_areas_m2 = r_edges_m.windows(2).map(|w| std::f64::consts::PI * (w[1] * w[1] - w[0] * w[0])).collect();
+        FieldGrid { r_edges_m, z_edges_m, count: vec![0.0; n], sum_vr: vec![0.0; n], sum_vz: vec![0.0; n], sum_vphi: vec![0.0; n], sum_v2: vec![0.0; n], frames: 0.0, ring_areas_m2 }
+    }
+
+    /// The same grid with the annuli's reachable areas from `section` (on the sonotrode's plane).
+    pub fn over_section(mut self, section: &crate::section::Section) -> FieldGrid {
+        let edges_mm: Vec<f64> = self.r_edges_m.iter().map(|r| 1e3 * r).collect();
+        self.ring_areas_m2 = section.ring_areas_mm2(&edges_mm, crate::section::Level::Sonotrode).iter().map(|a| 1e-6 * a).collect();
+        self
     }
 
     fn nr(&self) -> usize {
@@ -423,10 +450,9 @@ impl FieldGrid {
         self.frames += other.frames;
     }
 
-    /// Volume of cell (iz, ir): π (r₂² − r₁²) dz.
+    /// Volume of cell (iz, ir): the annulus' area (π (r₂² − r₁²) in the cylinder) times dz.
     pub fn volume(&self, ir: usize, iz: usize) -> f64 {
-        let (a, b) = (self.r_edges_m[ir], self.r_edges_m[ir + 1]);
-        std::f64::consts::PI * (b * b - a * a) * (self.z_edges_m[iz + 1] - self.z_edges_m[iz])
+        self.ring_areas_m2[ir] * (self.z_edges_m[iz + 1] - self.z_edges_m[iz])
     }
 
     /// Number density of sphere centres, m⁻³, per cell.
@@ -558,6 +584,8 @@ pub struct Analysis {
     pub height_m: f64,
     /// Impacts on each part, triangle by triangle (empty without parts).
     pub parts: Vec<crate::parts::PartImpacts>,
+    /// The chamber's cross-section.
+    pub section: crate::section::Section,
 }
 
 /// How an analysis shares the work between threads.
@@ -721,15 +749,14 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
     let jobs = parallel.jobs;
     use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
     let cfg = rec.config();
-    let sonopeen_engine::config::Domain::Chamber { radius_m, height_m } = cfg.domain else {
-        return Err(AnalysisError::Invalid("the analyses are for chamber recordings, not the periodic box".into()));
-    };
+    let section = crate::section::Section::of(rec)?;
+    let (radius_m, height_m) = (section.outer_radius_m, cfg.domain.height_m());
     let w = options.window;
     if !(w.duration() > 0.0) {
         return Err(AnalysisError::Invalid(format!("the analysis window [{}, {}) s is empty", w.from, w.to)));
     }
     let sigma = cfg.shot.diameter_m;
-    let rw = radius_m - 0.5 * sigma;
+    let rw = section.reach_m;
     let angle = |q: &str| Distribution::new(q, 0.0, 90.0, options.angle_bin_deg);
     let z_lo = 0.5 * sigma - cfg.sonotrode.amplitude_m;
     let z_hi = height_m - 0.5 * sigma;
@@ -738,15 +765,23 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
     let empty = Part {
         impacts: 0,
         covered: f64::NEG_INFINITY,
-        nr_cover: RadialFrequency::new("cover", rw, options.dr_m, w.duration()),
-        nr_sonotrode: RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration()),
+        nr_cover: {
+            let f = RadialFrequency::new("cover", rw, options.dr_m, w.duration());
+            let areas = section.ring_areas_mm2(&f.edges_mm, crate::section::Level::Cover);
+            f.with_areas(areas)
+        },
+        nr_sonotrode: {
+            let f = RadialFrequency::new("sonotrode", rw, options.dr_m, w.duration());
+            let areas = section.ring_areas_mm2(&f.edges_mm, crate::section::Level::Sonotrode);
+            f.with_areas(areas)
+        },
         angle_all: angle("impact angle on the cover, deg"),
         angle_1: angle("region I"),
         angle_2: angle("region II"),
         vz: Distribution::new("vertical impact velocity on the cover, m/s", 0.0, 20.0, options.vz_bin_m_s),
         map: ImpactMap::new("cover", radius_m, 1e-3),
-        z_profile: FieldGrid::new(rw, 1, z_lo, z_hi, nz),
-        rz_field: FieldGrid::new(rw, nr, z_lo, z_hi, nz),
+        z_profile: FieldGrid::new(rw, 1, z_lo, z_hi, nz).over_section(&section),
+        rz_field: FieldGrid::new(rw, nr, z_lo, z_hi, nz).over_section(&section),
         parts: cfg
             .parts
             .iter()
@@ -890,6 +925,7 @@ pub fn analyse_with(rec: &Recording, options: &Options, parallel: Parallelism, m
         radius_m,
         height_m,
         parts,
+        section,
     })
 }
 
@@ -929,7 +965,8 @@ pub struct Headline {
 
 impl Analysis {
     pub fn headline(&self) -> Headline {
-        let rw_mm = 1e3 * (self.radius_m - 0.5 * self.sigma_m);
+        // The border: the outer 2 mm of the largest disc the centres fill (R − σ/2).
+        let rw_mm = 1e3 * self.section.inscribed_m;
         let (c, ce) = self.nr_cover.over(0.0, 5.0);
         let (b, be) = self.nr_cover.over(rw_mm - 2.0, f64::INFINITY);
         let (sc, _) = self.nr_sonotrode.over(0.0, 5.0);
@@ -939,7 +976,7 @@ impl Analysis {
         let (mut above, mut below, mut v_above, mut v_below) = (0.0, 0.0, 0.0, 0.0);
         for iz in 0..g.z_edges_m.len() - 1 {
             let zm = 0.5 * (g.z_edges_m[iz] + g.z_edges_m[iz + 1]);
-            let vol = std::f64::consts::PI * self.radius_m * self.radius_m * (g.z_edges_m[iz + 1] - g.z_edges_m[iz]);
+            let vol = self.section.area_m2 * (g.z_edges_m[iz + 1] - g.z_edges_m[iz]);
             if zm > self.options.z0_m {
                 above += g.count[iz];
                 v_above += vol;

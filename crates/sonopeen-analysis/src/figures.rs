@@ -305,7 +305,7 @@ pub fn rz_map(stem: &Path, title: &str, grid: &FieldGrid, values: &[f64], unit: 
     both(stem, |r| heat(r, title, grid, values, unit, arrows), |r| heat(r, title, grid, values, unit, arrows))
 }
 
-fn scatter_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x: &[f64], y: &[f64], ranges: ((f64, f64), (f64, f64)), desc: (&str, &str), radius_mm: Option<f64>, square: bool) -> Result<()> {
+fn scatter_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, x: &[f64], y: &[f64], ranges: ((f64, f64), (f64, f64)), desc: (&str, &str), outline_m: &[[[f64; 2]; 2]], square: bool) -> Result<()> {
     let area = if square {
         let side = SIZE.1;
         root.margin(0, 0, (SIZE.0 - side) / 2, (SIZE.0 - side) / 2)
@@ -322,24 +322,20 @@ fn scatter_draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, 
     chart.configure_mesh().x_desc(desc.0).y_desc(desc.1).label_style(("sans-serif", 18)).axis_desc_style(("sans-serif", 20)).draw().map_err(err)?;
     let colour = palette(0);
     chart.draw_series(x.iter().zip(y).map(|(&a, &b)| Circle::new((1e3 * a, 1e3 * b), 2, colour.mix(0.6).filled()))).map_err(err)?;
-    if let Some(r) = radius_mm {
-        let ring: Vec<(f64, f64)> = (0..=360).map(|k| {
-            let p = (k as f64).to_radians();
-            (r * p.cos(), r * p.sin())
-        }).collect();
-        chart.draw_series(std::iter::once(PathElement::new(ring, BLACK.stroke_width(2)))).map_err(err)?;
-    }
+    chart
+        .draw_series(outline_m.iter().map(|[a, b]| PathElement::new(vec![(1e3 * a[0], 1e3 * a[1]), (1e3 * b[0], 1e3 * b[1])], BLACK.stroke_width(2))))
+        .map_err(err)?;
     Ok(())
 }
 
-/// Impact positions on a wall (Fig 2), inside the chamber's outline.
-pub fn impact_map(stem: &Path, title: &str, x: &[f64], y: &[f64], radius_m: f64) -> Result<Vec<PathBuf>> {
+/// Impact positions on a wall (Fig 2), inside the chamber's outline (segments, m).
+pub fn impact_map(stem: &Path, title: &str, x: &[f64], y: &[f64], radius_m: f64, outline_m: &[[[f64; 2]; 2]]) -> Result<Vec<PathBuf>> {
     let r = 1e3 * radius_m;
     let rg = ((-r * 1.05, r * 1.05), (-r * 1.05, r * 1.05));
     both(
         stem,
-        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), Some(r), true),
-        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), Some(r), true),
+        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), outline_m, true),
+        |a| scatter_draw(a, title, x, y, rg, ("x (mm)", "y (mm)"), outline_m, true),
     )
 }
 
@@ -348,8 +344,8 @@ pub fn snapshot(stem: &Path, title: &str, r: &[f64], z: &[f64], radius_m: f64, h
     let rg = ((0.0, 1e3 * radius_m), (0.0, 1e3 * height_m));
     both(
         stem,
-        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), None, false),
-        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), None, false),
+        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), &[], false),
+        |a| scatter_draw(a, title, r, z, rg, ("r (mm)", "z (mm)"), &[], false),
     )
 }
 
@@ -365,6 +361,7 @@ pub fn grid_map(stem: &Path, title: &str, counts: &[f64], side: usize, half_widt
         sum_vphi: vec![],
         sum_v2: vec![],
         frames: 1.0,
+        ring_areas_m2: vec![],
     };
     both(stem, |r| square_heat(r, title, &grid, counts), |r| square_heat(r, title, &grid, counts))
 }

@@ -25,6 +25,7 @@ pub mod analyses;
 pub mod figures;
 pub mod parts;
 pub mod report;
+pub mod section;
 pub mod tables;
 
 pub use analyses::{analyse, analyse_with, Analysis, Headline, Options, Parallelism};

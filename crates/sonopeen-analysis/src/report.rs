@@ -100,8 +100,9 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
     let zg = &a.z_profile;
     let z_mm: Vec<f64> = zg.z_edges_m.windows(2).map(|e| 1e3 * 0.5 * (e[0] + e[1])).collect();
     let sphere_mm3 = std::f64::consts::PI * (1e3 * a.sigma_m).powi(3) / 6.0;
-    // Profiles over the chamber's cross-section πR², as the paper's densities.
-    let area_ratio = ((a.radius_m - 0.5 * a.sigma_m) / a.radius_m).powi(2);
+    // Profiles over the chamber's cross-section (π R² in the cylinder), as the paper's
+    // densities: the grid's one annulus covers the area the centres reach.
+    let area_ratio = a.z_profile.ring_areas_m2[0] / a.section.area_m2;
     let density: Vec<f64> = zg.density().iter().map(|d| d * 1e-9 * area_ratio).collect();
     fig(
         figures::line_chart(&p("density_z"), &format!("Number density along z ({label})"), "z (mm)", "n (spheres mm⁻³)", &[Series { label: "n(z)".into(), x: z_mm.clone(), y: density.clone(), err: None, dashed: false, colour: None }], true),
@@ -128,7 +129,7 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
     fig(figures::rz_map(&p("velocity_field"), &format!("Mean velocity in (r, z) ({label})"), g, &speed, "|⟨v⟩| (m/s)", Some((&vr, &vz))), &mut files, "velocity field")?;
     let m = &a.impact_map;
     fig(
-        figures::impact_map(&p("impact_map"), &format!("Impacts on the cover, {:.2} s ({label})", a.options.map_window_s.min(w.duration())), &m.x_m, &m.y_m, a.radius_m),
+        figures::impact_map(&p("impact_map"), &format!("Impacts on the cover, {:.2} s ({label})", a.options.map_window_s.min(w.duration())), &m.x_m, &m.y_m, a.radius_m, &a.section.outline_m),
         &mut files,
         "impact map",
     )?;

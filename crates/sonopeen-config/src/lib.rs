@@ -17,6 +17,7 @@
 //! The schema is that of [`sonopeen_engine::config`]; every key is documented there, and
 //! unknown keys are rejected.
 
+use sonopeen_engine::config::Domain;
 use sonopeen_engine::{Config, ConfigError};
 use sonopeen_geometry::TriMesh;
 use std::path::{Component, Path, PathBuf};
@@ -109,9 +110,17 @@ pub fn load(source: Source<'_>, overrides: &[String]) -> Result<Config, Error> {
 }
 
 /// A recorded configuration with its parts' placed triangles, as the recording carries
-/// them (one per part, in order): no file is read. Validated.
-pub fn load_recorded(toml: &str, placed: Vec<TriMesh>) -> Result<Config, Error> {
+/// them (one per part, in order), and a mesh chamber's placed cavity: no file is read.
+/// Validated.
+pub fn load_recorded(toml: &str, placed: Vec<TriMesh>, cavity: Option<TriMesh>) -> Result<Config, Error> {
     let mut config = parse(Source::Text { toml, origin: "recorded configuration" }, &[])?;
+    match (&mut config.domain, cavity) {
+        (Domain::Mesh(m), Some(c)) => m.placed = Arc::new(c),
+        (Domain::Mesh(_), None) => {
+            return Err(Error::Mesh { field: "domain.mesh".into(), file: String::new(), why: "the recording carries no chamber mesh".into() })
+        }
+        _ => {}
+    }
     if placed.len() != config.parts.len() {
         return Err(Error::Mesh {
             field: "parts".into(),
@@ -132,34 +141,44 @@ enum MeshBase {
     Presets,
 }
 
-/// Reads each part's mesh file, checks it against `mesh_sha256` if the configuration gives
-/// one (and records it otherwise), and places its triangles.
+/// Reads each part's mesh file, and a mesh chamber's, checks it against `mesh_sha256` if
+/// the configuration gives one (and records it otherwise), and places its triangles.
 fn read_meshes(config: &mut Config, base: &MeshBase) -> Result<(), Error> {
     for (k, part) in config.parts.iter_mut().enumerate() {
-        let bad = |why: String| Error::Mesh { field: format!("parts[{k}].mesh"), file: part.mesh.clone(), why };
-        if part.mesh.is_empty() {
-            return Err(bad("a mesh file (STL or OBJ) is required".into()));
-        }
-        let bytes = match base {
-            MeshBase::Folder(dir) => {
-                let path = dir.join(&part.mesh);
-                std::fs::read(&path).map_err(|e| bad(format!("cannot read {}: {e}", path.display())))?
-            }
-            MeshBase::Presets => embedded_mesh(&part.mesh)
-                .ok_or_else(|| {
-                    bad(format!("no such mesh under data/meshes/ (there are: {})", generated::MESHES.iter().map(|m| m.0).collect::<Vec<_>>().join(", ")))
-                })?
-                .to_vec(),
-        };
-        let sha = mesh::sha256(&bytes);
-        if !part.mesh_sha256.is_empty() && !part.mesh_sha256.eq_ignore_ascii_case(&sha) {
-            return Err(bad(format!("the file's SHA-256 is {sha}, not the {} that mesh_sha256 requires", part.mesh_sha256)));
-        }
-        let raw = mesh::parse(&bytes, &part.mesh).map_err(bad)?;
-        part.mesh_sha256 = sha;
+        let raw = read_mesh(&format!("parts[{k}].mesh"), &part.mesh, &mut part.mesh_sha256, base)?;
         part.placed = Arc::new(part.place(&raw));
     }
+    if let Domain::Mesh(m) = &mut config.domain {
+        let raw = read_mesh("domain.mesh", &m.mesh, &mut m.mesh_sha256, base)?;
+        m.placed = Arc::new(m.place(&raw));
+    }
     Ok(())
+}
+
+/// One mesh file as its triangles, its SHA-256 checked against (or stored into) `sha256`.
+fn read_mesh(field: &str, file: &str, sha256: &mut String, base: &MeshBase) -> Result<TriMesh, Error> {
+    let bad = |why: String| Error::Mesh { field: field.to_string(), file: file.to_string(), why };
+    if file.is_empty() {
+        return Err(bad("a mesh file (STL or OBJ) is required".into()));
+    }
+    let bytes = match base {
+        MeshBase::Folder(dir) => {
+            let path = dir.join(file);
+            std::fs::read(&path).map_err(|e| bad(format!("cannot read {}: {e}", path.display())))?
+        }
+        MeshBase::Presets => embedded_mesh(file)
+            .ok_or_else(|| {
+                bad(format!("no such mesh under data/meshes/ (there are: {})", generated::MESHES.iter().map(|m| m.0).collect::<Vec<_>>().join(", ")))
+            })?
+            .to_vec(),
+    };
+    let sha = mesh::sha256(&bytes);
+    if !sha256.is_empty() && !sha256.eq_ignore_ascii_case(&sha) {
+        return Err(bad(format!("the file's SHA-256 is {sha}, not the {sha256} that mesh_sha256 requires")));
+    }
+    let raw = mesh::parse(&bytes, file).map_err(bad)?;
+    *sha256 = sha;
+    Ok(raw)
 }
 
 /// A mesh compiled in from `data/meshes/`, by its path relative to `data/presets/`.

@@ -9,7 +9,9 @@
 //! the job of the `sonopeen-config` crate.
 
 use serde::{Deserialize, Serialize};
+use sonopeen_geometry::TriMesh;
 use std::fmt;
+use std::sync::Arc;
 
 /// A complete, self-contained description of one simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,6 +57,31 @@ pub enum Domain {
         /// Distance H from the sonotrode's mean surface to the cover, m.
         height_m: f64,
     },
+    /// A chamber over a regular polygon, as the prismatic chambers of Badreddine et al.
+    /// (J. Mater. Process. Technol. 214, 2014): the sonotrode's mean surface is the plane
+    /// z = 0 and vibrates over the whole outline, the cover is the plane z = `height_m`, and
+    /// the side walls are the `sides` flat faces of the prism whose vertical edges stand at
+    /// `circumradius_m` from the z axis, the first at `rotate_deg` from the x axis. The
+    /// engine meets its walls and cover as triangles ([`Domain::cavity`]), like a mesh
+    /// chamber's.
+    Prism {
+        /// Number of sides n (3 to 4096).
+        sides: u32,
+        /// Distance R_c from the axis to the vertical edges, m. The cross-section area is
+        /// (n/2) R_c² sin(2π/n).
+        circumradius_m: f64,
+        /// Distance H from the sonotrode's mean surface to the cover, m.
+        height_m: f64,
+        /// Angle of the first vertical edge from the x axis, degrees.
+        #[serde(default)]
+        rotate_deg: f64,
+    },
+    /// A chamber of any shape: a closed triangle mesh of its cavity (walls, cover and a
+    /// flat floor in the plane z = 0, normals outwards), above the flat vibrating sonotrode,
+    /// which replaces the mesh's floor. The mesh's triangles in its top plane are the
+    /// **cover** (the peened sample: cover impacts, the cover's restitution law), all the
+    /// others (below the top plane, above the floor) the **side wall**.
+    Mesh(MeshChamber),
     /// A cubic box with periodic boundaries, sized so that the spheres fill `packing_fraction`
     /// of it. Used to validate the engine against the hard-sphere equation of state and to
     /// benchmark it. Gravity must be zero.
@@ -64,13 +91,87 @@ pub enum Domain {
     },
 }
 
+/// A mesh chamber's cavity: the mesh file and how it is placed (as a part's, see
+/// [`crate::parts::Part`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshChamber {
+    /// The mesh file, STL (binary or ASCII) or Wavefront OBJ, as the configuration gives it.
+    pub mesh: String,
+    /// SHA-256 of the mesh file, hexadecimal: set when the file is read; if the configuration
+    /// gives one, the file must match it.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub mesh_sha256: String,
+    /// The unit of the file's coordinates.
+    pub unit: crate::parts::LengthUnit,
+    /// Uniform scale applied to the file's coordinates (after the unit).
+    #[serde(default = "one")]
+    pub scale: f64,
+    /// Rotation about the fixed x, y and z axes, in that order, degrees (after scaling).
+    #[serde(default)]
+    pub rotate_deg: [f64; 3],
+    /// Translation, m (last): the placed floor must lie in the plane z = 0.
+    #[serde(default)]
+    pub translate_m: [f64; 3],
+    /// The cavity as placed: metres, z up from the sonotrode's mean surface.
+    #[serde(skip)]
+    pub placed: Arc<TriMesh>,
+}
+
+impl MeshChamber {
+    /// The file's mesh placed: see [`crate::parts::place`].
+    pub fn place(&self, file_mesh: &TriMesh) -> TriMesh {
+        crate::parts::place(file_mesh, self.unit, self.scale, self.rotate_deg, self.translate_m)
+    }
+}
+
 impl Domain {
-    /// Radius of the circle on which the centres of spheres touching the side wall lie,
-    /// R − σ/2; zero for a periodic box.
+    /// Radius of the circle on which the centres of spheres touching the cylinder's side
+    /// wall lie, R − σ/2; zero for other domains (whose walls are flat faces, which hold no
+    /// sliding sphere).
     pub fn centre_radius(&self, sigma: f64) -> f64 {
         match *self {
             Domain::Chamber { radius_m, .. } => radius_m - 0.5 * sigma,
+            _ => 0.0,
+        }
+    }
+
+    /// Whether this is a chamber (with a sonotrode and gravity), not the periodic box.
+    pub fn is_chamber(&self) -> bool {
+        !matches!(self, Domain::PeriodicBox { .. })
+    }
+
+    /// The chamber's height H, from the sonotrode's mean surface to the cover (for a mesh,
+    /// its highest point); 0 for the periodic box.
+    pub fn height_m(&self) -> f64 {
+        match self {
+            Domain::Chamber { height_m, .. } | Domain::Prism { height_m, .. } => *height_m,
+            Domain::Mesh(m) => m.placed.vertices.iter().map(|v| v[2]).fold(0.0, f64::max),
             Domain::PeriodicBox { .. } => 0.0,
+        }
+    }
+
+    /// The largest distance of the chamber's walls from the z axis, m: the cylinder's R, the
+    /// prism's circumradius, the mesh's farthest vertex; 0 for the periodic box.
+    pub fn outer_radius_m(&self) -> f64 {
+        match self {
+            Domain::Chamber { radius_m, .. } => *radius_m,
+            Domain::Prism { circumradius_m, .. } => *circumradius_m,
+            Domain::Mesh(m) => m.placed.vertices.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max),
+            Domain::PeriodicBox { .. } => 0.0,
+        }
+    }
+
+    /// The cavity of a prism or mesh chamber as a closed mesh, normals outwards, in metres
+    /// (the prism's generated by [`TriMesh::prism`]); `None` for the analytic cylinder and
+    /// the periodic box. Its triangles are what a recording's wall impacts name.
+    pub fn cavity(&self) -> Option<Arc<TriMesh>> {
+        match self {
+            Domain::Prism { sides, circumradius_m, height_m, rotate_deg } => {
+                Some(Arc::new(TriMesh::prism(*sides, *circumradius_m, *height_m, rotate_deg.to_radians())))
+            }
+            Domain::Mesh(m) => Some(m.placed.clone()),
+            _ => None,
         }
     }
 }
@@ -452,22 +553,18 @@ impl Config {
                     ));
                 }
                 self.validate_grid()?;
-                self.validate_parts(radius_m, height_m)?;
-                let capacity = crate::init::chamber_capacity(self);
-                if self.shot.count as usize > capacity {
-                    return Err(err(
-                        "shot.count",
-                        self.shot.count,
-                        format!(
-                            "at most {capacity} spheres of diameter {sigma} m can be placed without overlap \
-                             in a chamber of radius {radius_m} m and height {height_m} m"
-                        ),
-                    ));
-                }
+                self.validate_parts(None)?;
+                self.validate_capacity()?;
+            }
+            Domain::Prism { .. } | Domain::Mesh(_) => {
+                let cavity = self.validate_cavity()?;
+                self.validate_grid()?;
+                self.validate_parts(Some(&cavity))?;
+                self.validate_capacity()?;
             }
             Domain::PeriodicBox { packing_fraction } => {
                 if !self.parts.is_empty() {
-                    return Err(err("parts", self.parts.len() as u32, "parts need domain.kind = \"chamber\""));
+                    return Err(err("parts", self.parts.len() as u32, "parts need a chamber (domain.kind = \"chamber\", \"prism\" or \"mesh\")"));
                 }
                 // Random close packing is 0.64; the fcc start allows up to 0.74 but a fluid
                 // is only meaningful below freezing (0.494). Allow up to 0.6 for metastable runs.
@@ -504,6 +601,118 @@ impl Config {
         self.validate_rates()
     }
 
+    /// The chamber's lattice holds the shot (see [`crate::init`]).
+    fn validate_capacity(&self) -> Result<(), ConfigError> {
+        let capacity = crate::init::chamber_capacity(self);
+        if self.shot.count as usize > capacity {
+            let sigma = self.shot.diameter_m;
+            return Err(err(
+                "shot.count",
+                self.shot.count,
+                format!(
+                    "at most {capacity} spheres of diameter {sigma} m can be placed without overlap in this chamber \
+                     (outer radius {} m, height {} m{})",
+                    shown(self.domain.outer_radius_m()),
+                    shown(self.domain.height_m()),
+                    if self.parts.is_empty() { String::new() } else { format!(", clear of its {} part(s)", self.parts.len()) }
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// A prism's numbers, or a mesh chamber's cavity: closed, oriented outwards, its floor
+    /// in the plane z = 0 (the sonotrode's mean surface, which replaces it), nothing below
+    /// it, a cover (its top plane), room for a sphere above the plate's highest point.
+    /// Returns the cavity.
+    fn validate_cavity(&self) -> Result<Arc<TriMesh>, ConfigError> {
+        let sigma = self.shot.diameter_m;
+        let min_h = sigma + self.sonotrode.amplitude_m;
+        let (field, value) = match &self.domain {
+            Domain::Prism { sides, circumradius_m, height_m, rotate_deg } => {
+                if !(3..=MAX_PRISM_SIDES).contains(sides) {
+                    return Err(err("domain.sides", *sides, format!("a prism has 3 to {MAX_PRISM_SIDES} sides")));
+                }
+                positive("domain.circumradius_m", *circumradius_m)?;
+                positive("domain.height_m", *height_m)?;
+                if !rotate_deg.is_finite() {
+                    return Err(err("domain.rotate_deg", *rotate_deg, "a finite angle in degrees"));
+                }
+                let apothem = circumradius_m * (std::f64::consts::PI / *sides as f64).cos();
+                if apothem <= sigma {
+                    return Err(err(
+                        "domain.circumradius_m",
+                        *circumradius_m,
+                        format!(
+                            "the prism must be wider than one sphere: its apothem R_c cos(π/n) = {} m must exceed shot.diameter_m = {sigma} m",
+                            shown(apothem)
+                        ),
+                    ));
+                }
+                if *height_m <= min_h {
+                    return Err(err(
+                        "domain.height_m",
+                        *height_m,
+                        format!("a sphere must fit between the cover and the sonotrode at the top of its stroke: height > shot.diameter_m + sonotrode.amplitude_m = {min_h}"),
+                    ));
+                }
+                return Ok(self.domain.cavity().expect("a prism has a cavity"));
+            }
+            Domain::Mesh(m) => ("domain.mesh", m.mesh.as_str()),
+            _ => unreachable!("only prism and mesh chambers have a cavity"),
+        };
+        let Domain::Mesh(m) = &self.domain else { unreachable!() };
+        if !(m.scale.is_finite() && m.scale > 0.0) {
+            return Err(err("domain.scale", m.scale, "a finite number > 0 is required"));
+        }
+        for (key, v) in [("rotate_deg", m.rotate_deg), ("translate_m", m.translate_m)] {
+            if v.iter().any(|x| !x.is_finite()) {
+                return Err(err(&format!("domain.{key}"), format!("{v:?}").as_str(), "three finite numbers are required"));
+            }
+        }
+        let mesh = &m.placed;
+        let bad = |why: String| Err(err(field, value, why));
+        if mesh.triangles.is_empty() {
+            return bad("no triangles were loaded for the chamber (the configuration crate reads the mesh file)".into());
+        }
+        if let Err(e) = mesh.check_closed() {
+            return bad(format!("a chamber's mesh must be closed: {e}"));
+        }
+        let (lo, hi) = mesh.aabb();
+        for (a, (&l, &h)) in lo.iter().zip(&hi).enumerate() {
+            let axis = ["x", "y", "z"][a];
+            for x in [l, h] {
+                if !(x.abs() <= MAX_LENGTH_M) {
+                    return bad(format!("its {axis} extent reaches {} m, beyond the {MAX_LENGTH_M:e} m the arithmetic carries", shown(x)));
+                }
+            }
+        }
+        if mesh.signed_volume() <= 0.0 {
+            return bad("the mesh's normals point inwards (its enclosed volume is negative): reverse its triangles".into());
+        }
+        let tol = CAVITY_PLANE_TOLERANCE * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(hi[2] - lo[2]);
+        if lo[2].abs() > tol {
+            return bad(format!(
+                "its lowest point is at z = {} m: the chamber's floor must lie in the plane z = 0, the sonotrode's mean surface (place it with domain.translate_m)",
+                shown(lo[2])
+            ));
+        }
+        let classes = crate::boundary::classify(mesh);
+        if !classes.contains(&crate::boundary::Class::Floor) {
+            return bad("it has no floor: no triangle lies in the plane z = 0 facing down".into());
+        }
+        if !classes.contains(&crate::boundary::Class::Cover) {
+            return bad("it has no cover: no triangle lies in its top plane facing up".into());
+        }
+        if hi[2] <= min_h {
+            return bad(format!(
+                "it is {} m high: a sphere must fit between the cover and the sonotrode at the top of its stroke, height > shot.diameter_m + sonotrode.amplitude_m = {min_h}",
+                shown(hi[2])
+            ));
+        }
+        Ok(mesh.clone())
+    }
+
     /// Scales the arithmetic can carry. Lengths enter squared, and times speeds squared
     /// (the pair gap b² − ac, eq. of [`crate::sim`]), so each must stay within 10^±100 for
     /// every product to remain a normal f64 (10^±308). The run's span is a sum and must
@@ -524,9 +733,16 @@ impl Config {
             }
         };
         scale("shot.diameter_m", self.shot.diameter_m)?;
-        if let Domain::Chamber { radius_m, height_m } = self.domain {
-            scale("domain.radius_m", radius_m)?;
-            scale("domain.height_m", height_m)?;
+        match self.domain {
+            Domain::Chamber { radius_m, height_m } => {
+                scale("domain.radius_m", radius_m)?;
+                scale("domain.height_m", height_m)?;
+            }
+            Domain::Prism { circumradius_m, height_m, .. } => {
+                scale("domain.circumradius_m", circumradius_m)?;
+                scale("domain.height_m", height_m)?;
+            }
+            _ => {}
         }
         if self.sonotrode.amplitude_m > MAX_LENGTH_M {
             return Err(err(
@@ -580,6 +796,17 @@ impl Config {
                 };
                 (field.0, field.1, [across, across, up])
             }
+            Domain::Prism { circumradius_m, height_m, .. } => {
+                let across = (2.0 * circumradius_m - sigma) / sigma;
+                let up = (height_m - sigma + self.sonotrode.amplitude_m) / sigma;
+                let field = if across >= up { ("domain.circumradius_m", circumradius_m) } else { ("domain.height_m", height_m) };
+                (field.0, field.1, [across, across, up])
+            }
+            Domain::Mesh(ref m) => {
+                let (lo, hi) = m.placed.aabb();
+                let axes = [(hi[0] - lo[0] - sigma) / sigma, (hi[1] - lo[1] - sigma) / sigma, (hi[2] - sigma + self.sonotrode.amplitude_m) / sigma];
+                ("domain.scale", m.scale, axes)
+            }
             Domain::PeriodicBox { packing_fraction } => {
                 let side = crate::init::box_side(self.shot.count, sigma, packing_fraction) / sigma;
                 ("domain.packing_fraction", packing_fraction, [side; 3])
@@ -607,7 +834,7 @@ impl Config {
     /// ramp: the contact time t_c (`collapse.tc_s`) must be shorter than 1/(2f).
     fn validate_sonotrode(&self) -> Result<(), ConfigError> {
         let s = &self.sonotrode;
-        if !matches!(self.domain, Domain::Chamber { .. }) || s.amplitude_m == 0.0 {
+        if !self.domain.is_chamber() || s.amplitude_m == 0.0 {
             return Ok(());
         }
         if s.frequency_hz < MIN_FREQUENCY_HZ {
@@ -656,9 +883,11 @@ impl Config {
     }
 
     /// Each part: a unique name, a valid restitution law, and a mesh that fits in the
-    /// chamber above the band the sonotrode sweeps (z > A), so that the plate never meets it.
-    fn validate_parts(&self, radius_m: f64, height_m: f64) -> Result<(), ConfigError> {
+    /// chamber (inside the cylinder, or inside a prism's or mesh's `cavity`) above the band
+    /// the sonotrode sweeps (z > A), so that the plate never meets it.
+    fn validate_parts(&self, cavity: Option<&TriMesh>) -> Result<(), ConfigError> {
         let amplitude = self.sonotrode.amplitude_m;
+        let (radius_m, height_m) = (self.domain.outer_radius_m(), self.domain.height_m());
         for (k, part) in self.parts.iter().enumerate() {
             let field = format!("parts[{k}]");
             if part.name.trim().is_empty() {
@@ -706,8 +935,15 @@ impl Config {
             let slack = 1e-9 * radius_m.max(height_m);
             for (v, p) in mesh.vertices.iter().enumerate() {
                 let rho = (p[0] * p[0] + p[1] * p[1]).sqrt();
-                let out = if rho > radius_m + slack {
-                    Some(format!("at radius {} m, outside the side wall (R = {} m)", shown(rho), shown(radius_m)))
+                let outside = match cavity {
+                    None => rho > radius_m + slack,
+                    Some(c) => c.winding_number(*p) < 0.5,
+                };
+                let out = if outside {
+                    Some(match cavity {
+                        None => format!("at radius {} m, outside the side wall (R = {} m)", shown(rho), shown(radius_m)),
+                        Some(_) => "outside the chamber's cavity".to_string(),
+                    })
                 } else if p[2] > height_m + slack {
                     Some(format!("at z = {} m, above the cover (H = {} m)", shown(p[2]), shown(height_m)))
                 } else if p[2] <= amplitude {
@@ -788,6 +1024,11 @@ pub const MAX_LENGTH_M: f64 = 1e100;
 /// Lowest sonotrode frequency accepted, Hz: a period of at most 1e100 s keeps every ramp
 /// start up to the predictor's horizon (ramp 2^50) finite.
 pub const MIN_FREQUENCY_HZ: f64 = 1e-100;
+/// Most sides of a prism chamber.
+pub const MAX_PRISM_SIDES: u32 = 4096;
+/// How far from a mesh chamber's floor and top planes, relative to its largest extent, a
+/// vertex still lies in them.
+pub const CAVITY_PLANE_TOLERANCE: f64 = 1e-9;
 /// Most parts in one chamber (a recording's kind byte numbers them from 4).
 pub const MAX_PARTS: usize = 252;
 /// Densest shot material accepted, kg/m³.

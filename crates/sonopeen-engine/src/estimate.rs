@@ -67,9 +67,14 @@ impl Estimate {
                 let side = crate::init::box_side(config.shot.count, sigma, packing_fraction);
                 (side * side * side, 0.0, 0.0)
             }
+            Domain::Prism { .. } | Domain::Mesh(_) => {
+                // The cavity's enclosed volume and whole surface, the floor (the plate) included.
+                let cavity = config.domain.cavity().expect("prism and mesh chambers have a cavity");
+                (cavity.signed_volume().abs().max(f64::MIN_POSITIVE), cavity.area(), config.domain.height_m())
+            }
         };
         let s = &config.sonotrode;
-        let plate = match (matches!(config.domain, Domain::Chamber { .. }), s.waveform) {
+        let plate = match (config.domain.is_chamber(), s.waveform) {
             (false, _) => 0.0,
             (true, Waveform::Triangle) => 4.0 * s.amplitude_m * s.frequency_hz,
             (true, Waveform::Sine) => std::f64::consts::TAU * s.amplitude_m * s.frequency_hz,

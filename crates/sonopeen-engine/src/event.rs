@@ -90,12 +90,13 @@ pub struct Collision {
     pub resting: [bool; 2],
     /// Sonotrode velocity at the impact, m/s (zero for other kinds).
     pub wall_velocity: f64,
-    /// For a part impact, the part's index in the configuration's list and the triangle
-    /// hit (`u32::MAX` for other kinds).
+    /// For an impact on a static triangle, the part's index in the configuration's list
+    /// ([`crate::parts::CHAMBER`] for a prism's or mesh chamber's own walls and cover) and
+    /// the triangle hit; `u32::MAX` for other impacts.
     pub part: u32,
     pub triangle: u32,
-    /// For a part impact, the unit contact normal from the sphere's centre into the part
-    /// (zero for other kinds).
+    /// For an impact on a static triangle, the unit contact normal from the sphere's centre
+    /// into the surface (zero for other impacts).
     pub normal: [f64; 3],
 }
 
@@ -109,6 +110,7 @@ impl Collision {
                 let n = d.map(|x| x / crate::math::dot(d, d).sqrt());
                 crate::math::dot(crate::math::sub(self.v_i_before, self.v_j_before), n)
             }
+            _ if self.triangle != u32::MAX => crate::math::dot(self.v_i_before, self.normal),
             EventKind::SideWall => {
                 let [x, y, _] = self.after_i.r;
                 let rho = (x * x + y * y).sqrt();

@@ -11,6 +11,8 @@
 //!   sphere below the freezing packing fraction 0.494.
 
 use crate::config::{Config, Domain};
+use sonopeen_geometry::columns::ColumnIndex;
+use sonopeen_geometry::TriMesh;
 use rand::seq::index::sample;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha12Rng;
@@ -45,13 +47,53 @@ fn chamber_sites(radius: f64, height: f64, sigma: f64, amplitude: f64) -> Vec<[f
     sites
 }
 
+/// The sites of the same lattice in a prism's or mesh chamber: those of the cavity's
+/// bounding box (less the floor's band) inside the cavity, clear of its walls and cover.
+fn cavity_sites(cavity: &TriMesh, sigma: f64, amplitude: f64) -> Vec<[f64; 3]> {
+    let a = SPACING * sigma;
+    let jitter = 0.5 * (a - sigma);
+    let (lo, hi) = cavity.aabb();
+    let z_lo = amplitude + 0.5 * sigma + jitter;
+    let z_hi = hi[2] - 0.5 * sigma - jitter;
+    let mut sites = Vec::new();
+    if z_hi < z_lo {
+        return sites;
+    }
+    // A lattice through the axis, as the cylinder's, over the bounding box.
+    let range = |l: f64, h: f64| (l / a).ceil() as i64..=(h / a).floor() as i64;
+    let layers = ((z_hi - z_lo) / a).floor() as i64;
+    for k in 0..=layers {
+        for j in range(lo[1], hi[1]) {
+            for i in range(lo[0], hi[0]) {
+                sites.push([i as f64 * a, j as f64 * a, z_lo + k as f64 * a]);
+            }
+        }
+    }
+    let classes = crate::boundary::classify(cavity);
+    let margin = 0.5 * sigma + jitter * 3f64.sqrt() + 1e-9 * sigma;
+    let index = ColumnIndex::new(cavity, margin);
+    sites.retain(|&p| index.clear(p, margin, |k| classes[k] != crate::boundary::Class::Floor) && index.contains(p));
+    sites
+}
+
+/// Whether p lies further than `margin` from each of the given triangles of `mesh`.
+fn clear_of(mesh: &TriMesh, triangles: impl Iterator<Item = usize>, p: [f64; 3], margin: f64) -> bool {
+    triangles.into_iter().all(|k| {
+        let q = mesh.triangle(k).closest_point(p);
+        crate::math::dot(crate::math::sub(p, q), crate::math::sub(p, q)) > margin * margin
+    })
+}
+
 /// The chamber's placement sites clear of the parts: a site is dropped if its jittered
 /// sphere could reach a part's triangle, or if it lies inside a closed part (winding
 /// number above ½).
 fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
-    let Domain::Chamber { radius_m, height_m } = cfg.domain else { return Vec::new() };
     let sigma = cfg.shot.diameter_m;
-    let mut sites = chamber_sites(radius_m, height_m, sigma, cfg.sonotrode.amplitude_m);
+    let mut sites = match (&cfg.domain, cfg.domain.cavity()) {
+        (Domain::Chamber { radius_m, height_m }, _) => chamber_sites(*radius_m, *height_m, sigma, cfg.sonotrode.amplitude_m),
+        (_, Some(cavity)) => cavity_sites(&cavity, sigma, cfg.sonotrode.amplitude_m),
+        _ => return Vec::new(),
+    };
     if cfg.parts.is_empty() {
         return sites;
     }
@@ -66,11 +108,7 @@ fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
             if !near_box {
                 return true;
             }
-            let clear = (0..mesh.triangles.len()).all(|k| {
-                let q = mesh.triangle(k).closest_point(p);
-                crate::math::dot(crate::math::sub(p, q), crate::math::sub(p, q)) > margin * margin
-            });
-            clear && !(closed && mesh.winding_number(p).abs() > 0.5)
+            clear_of(mesh, 0..mesh.triangles.len(), p, margin) && !(closed && mesh.winding_number(p).abs() > 0.5)
         });
     }
     sites
@@ -96,7 +134,7 @@ pub fn initial_state(cfg: &Config) -> Result<(Vec<[f64; 3]>, Vec<[f64; 3]>), Str
     let n = cfg.shot.count as usize;
     let sigma = cfg.shot.diameter_m;
     let positions = match cfg.domain {
-        Domain::Chamber { .. } => {
+        Domain::Chamber { .. } | Domain::Prism { .. } | Domain::Mesh(_) => {
             let sites = usable_sites(cfg);
             if sites.len() < n {
                 return Err(format!(

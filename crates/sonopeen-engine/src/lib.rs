@@ -47,6 +47,7 @@
 //! assert!(sim.counters().total() > 0);
 //! ```
 
+pub mod boundary;
 pub mod calendar;
 pub mod cells;
 pub mod config;

@@ -10,10 +10,12 @@
 //! enters.
 
 use crate::cells::Grid;
+use crate::boundary::{classify, Class};
 use crate::config::Surface;
+use crate::event::EventKind;
 use sonopeen_geometry::sphere_triangle::{face_time_of_impact_with, point_time_of_impact, segment_time_of_impact, Triangle};
 use sonopeen_geometry::distance::{point_segment, segment_segment};
-use sonopeen_geometry::vector::{norm, sub, Vec3};
+use sonopeen_geometry::vector::{dot, norm, sub, Vec3};
 use sonopeen_geometry::{Parabola, TriMesh};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -99,15 +101,33 @@ impl Part {
     /// scale and R = R_z R_y R_x the rotation (nalgebra's `Rotation3::from_euler_angles`,
     /// roll about x first).
     pub fn place(&self, file_mesh: &TriMesh) -> TriMesh {
-        let [rx, ry, rz] = self.rotate_deg.map(f64::to_radians);
-        let rotation = nalgebra::Rotation3::from_euler_angles(rx, ry, rz);
-        let s = self.scale * self.unit.metres();
-        let t = nalgebra::Vector3::from(self.translate_m);
-        file_mesh.mapped(|p| {
-            let q = rotation * (nalgebra::Vector3::from(p) * s) + t;
-            [q[0], q[1], q[2]]
-        })
+        place(file_mesh, self.unit, self.scale, self.rotate_deg, self.translate_m)
     }
+}
+
+/// A file's mesh placed in the chamber: x ↦ T + R (s u x), with u the unit, s the scale and
+/// R = R_z R_y R_x the rotation by `rotate_deg` (nalgebra's `Rotation3::from_euler_angles`,
+/// roll about x first), T the translation.
+pub fn place(file_mesh: &TriMesh, unit: LengthUnit, scale: f64, rotate_deg: [f64; 3], translate_m: [f64; 3]) -> TriMesh {
+    let [rx, ry, rz] = rotate_deg.map(f64::to_radians);
+    let rotation = nalgebra::Rotation3::from_euler_angles(rx, ry, rz);
+    let s = scale * unit.metres();
+    let t = nalgebra::Vector3::from(translate_m);
+    file_mesh.mapped(|p| {
+        let q = rotation * (nalgebra::Vector3::from(p) * s) + t;
+        [q[0], q[1], q[2]]
+    })
+}
+
+/// Whether the edge p₀p₁ shared by the two triangles `around` stands out into the gas (on
+/// the side `gas_side` × each triangle's normal): the far vertex of the second triangle lies
+/// behind the first one's plane, seen from the gas, by more than [`FLAT_EDGE`].
+fn stands_out(mesh: &TriMesh, around: &[u32], p0: Vec3, p1: Vec3, gas_side: f64) -> bool {
+    let (a, b) = (mesh.triangle(around[0] as usize), mesh.triangle(around[1] as usize));
+    let far = b.vertices().into_iter().find(|&v| v != p0 && v != p1).unwrap_or(b.c);
+    let n = a.normal();
+    let d = sub(far, p0);
+    gas_side * dot(n, d) < -FLAT_EDGE * norm(d)
 }
 
 /// What one feature is.
@@ -121,10 +141,25 @@ enum Shape {
     Vertex(Vec3),
 }
 
+/// The owner of the chamber's own triangles (a prism's or a mesh chamber's walls and cover),
+/// in place of a part index.
+pub const CHAMBER: u32 = u32::MAX;
+
+/// An edge whose two triangles bend by less than this (the sine of the angle between the
+/// one's normal and the other's far vertex) is flat. A flat or concave edge, seen from the
+/// gas, can never be the closest point of the surface to a centre, and a vertex all of
+/// whose edges are flat or concave neither (near it the gas is an intersection of half
+/// spaces, whose boundary is nearest on a face): they are left out. Treating a convex edge
+/// bent by θ < 10⁻⁶ as flat lets a sphere sink into it by at most ρ θ²/8 < 10⁻¹³ ρ.
+const FLAT_EDGE: f64 = 1e-6;
+
 #[derive(Clone, Copy, Debug)]
 struct Feature {
     shape: Shape,
-    /// Index of the part in [`crate::config::Config::parts`].
+    /// What an impact on it is: [`EventKind::Part`] or, for the chamber's triangles, the
+    /// side wall or the cover.
+    kind: EventKind,
+    /// Index of the part in [`crate::config::Config::parts`], or [`CHAMBER`].
     part: u32,
     /// A triangle of the part that holds the feature: the one reported as hit.
     triangle: u32,
@@ -133,24 +168,37 @@ struct Feature {
     hi: Vec3,
 }
 
-/// All features of all parts, and their lists per cell.
+/// All features of all parts and of the chamber's walls, and their lists per cell.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct Features {
     features: Vec<Feature>,
     /// Triangles of each part, for closest points.
     parts: Vec<Arc<TriMesh>>,
+    /// The chamber's cavity, for closest points.
+    chamber: Option<Arc<TriMesh>>,
     /// `list[start[c]..start[c + 1]]` are the features cell c must test.
     start: Vec<u32>,
     list: Vec<u32>,
 }
 
 impl Features {
-    /// The features of `parts`, listed in the cells of `grid` within `radius` of them.
-    pub fn new(parts: &[Part], grid: &Grid, radius: f64) -> Features {
+    /// The features of `parts` and of the chamber's `cavity` (a prism's or mesh chamber's,
+    /// less its floor), listed in the cells of `grid` within `radius` of them. Only the
+    /// features a sphere can touch are kept: every face, and the edges and vertices that
+    /// stand out into the gas (see [`FLAT_EDGE`]).
+    pub fn new(parts: &[Part], cavity: Option<&Arc<TriMesh>>, grid: &Grid, radius: f64) -> Features {
         let mut features = Vec::new();
-        for (p, part) in parts.iter().enumerate() {
-            let mesh = &part.placed;
-            let mut add = |shape: Shape, triangle: usize| {
+        let meshes = parts.iter().enumerate().map(|(p, part)| (p as u32, &part.placed)).chain(cavity.map(|c| (CHAMBER, c)));
+        for (p, mesh) in meshes {
+            // The gas lies outside a part and inside the cavity.
+            let (gas_side, classes) = if p == CHAMBER { (-1.0, classify(mesh)) } else { (1.0, Vec::new()) };
+            let kind_of = |k: usize| match classes.get(k) {
+                None => Some(EventKind::Part),
+                Some(Class::SideWall) => Some(EventKind::SideWall),
+                Some(Class::Cover) => Some(EventKind::Cover),
+                Some(Class::Floor) => None,
+            };
+            let mut add = |shape: Shape, triangle: usize, kind: EventKind| {
                 let points: &[Vec3] = match &shape {
                     Shape::Face(t, _) => &[t.a, t.b, t.c],
                     Shape::Edge(a, b) => &[*a, *b],
@@ -167,20 +215,35 @@ impl Features {
                         hi[a] = hi[a].max(q[a] + grow);
                     }
                 }
-                features.push(Feature { shape, part: p as u32, triangle: triangle as u32, lo, hi });
+                features.push(Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi });
             };
             for k in 0..mesh.triangles.len() {
-                let tri = mesh.triangle(k);
-                add(Shape::Face(tri, tri.scaled_normal()), k);
+                if let Some(kind) = kind_of(k) {
+                    let tri = mesh.triangle(k);
+                    add(Shape::Face(tri, tri.scaled_normal()), k, kind);
+                }
             }
-            // Each edge and vertex is reported as hit on the first triangle that holds it.
+            // Each edge and vertex is reported as hit on the first triangle that holds it
+            // (and is not the floor).
+            let mut vertex_kept = vec![false; mesh.vertices.len()];
             for (e, around) in mesh.edge_triangles() {
-                // The lower vertex index first, so that each edge is solved one way only.
-                add(Shape::Edge(mesh.vertices[e[0] as usize], mesh.vertices[e[1] as usize]), around[0] as usize);
+                let (p0, p1) = (mesh.vertices[e[0] as usize], mesh.vertices[e[1] as usize]);
+                if around.len() == 2 && !stands_out(mesh, &around, p0, p1, gas_side) {
+                    continue;
+                }
+                vertex_kept[e[0] as usize] = true;
+                vertex_kept[e[1] as usize] = true;
+                if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
+                    // The lower vertex index first, so that each edge is solved one way only.
+                    add(Shape::Edge(p0, p1), owner as usize, kind_of(owner as usize).expect("not the floor"));
+                }
             }
             for (v, around) in mesh.vertex_triangles().iter().enumerate() {
-                if let Some(&owner) = around.first() {
-                    add(Shape::Vertex(mesh.vertices[v]), owner as usize);
+                if !vertex_kept[v] {
+                    continue;
+                }
+                if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
+                    add(Shape::Vertex(mesh.vertices[v]), owner as usize, kind_of(owner as usize).expect("not the floor"));
                 }
             }
         }
@@ -220,10 +283,10 @@ impl Features {
                 fill[c] += 1;
             });
         }
-        Features { features, parts: parts.iter().map(|p| p.placed.clone()).collect(), start, list }
+        Features { features, parts: parts.iter().map(|p| p.placed.clone()).collect(), chamber: cavity.cloned(), start, list }
     }
 
-    /// True when there are no parts.
+    /// True when there are no static triangles (no parts, an analytic chamber).
     #[inline(always)]
     pub fn is_empty(&self) -> bool {
         self.features.is_empty()
@@ -276,14 +339,16 @@ impl Features {
     #[inline]
     pub fn closest_point(&self, f: u32, p: Vec3) -> Vec3 {
         let f = &self.features[f as usize];
-        self.parts[f.part as usize].triangle(f.triangle as usize).closest_point(p)
+        let mesh = if f.part == CHAMBER { self.chamber.as_ref().expect("chamber features come with the cavity") } else { &self.parts[f.part as usize] };
+        mesh.triangle(f.triangle as usize).closest_point(p)
     }
 
-    /// The part and triangle reported for a contact with feature f.
+    /// The kind of impact, the part (or [`CHAMBER`]) and the triangle reported for a
+    /// contact with feature f.
     #[inline]
-    pub fn owner(&self, f: u32) -> (u32, u32) {
+    pub fn owner(&self, f: u32) -> (EventKind, u32, u32) {
         let f = &self.features[f as usize];
-        (f.part, f.triangle)
+        (f.kind, f.part, f.triangle)
     }
 
     /// The face listed in `cell` nearest to p: its distance, the feature, and p minus the

@@ -172,7 +172,12 @@ struct Slot {
 
 #[derive(Clone, Copy, Debug)]
 enum Walls {
+    /// The analytic cylinder of radius rw + σ/2, its cover at height cover_z + σ/2, above
+    /// the sonotrode.
     Chamber { rw2: f64, cover_z: f64 },
+    /// Only the sonotrode: a prism's or mesh chamber's walls and cover are triangles, met
+    /// through the features like a part's.
+    Floor,
     Box { side: f64, inv_side: f64 },
 }
 
@@ -189,7 +194,8 @@ struct Impact {
     vj0: [f64; 3],
     delta_v: [f64; 3],
     wall_velocity: f64,
-    /// Part, triangle and contact normal of a part impact.
+    /// Part (or [`crate::parts::CHAMBER`]), triangle and contact normal of an impact on a
+    /// static triangle.
     part: Option<(u32, u32, [f64; 3])>,
 }
 
@@ -296,6 +302,15 @@ impl Simulation {
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], sigma, false, n);
                 (Walls::Chamber { rw2: rw * rw, cover_z: z_hi }, grid)
             }
+            Domain::Prism { .. } | Domain::Mesh(_) => {
+                // The grid spans the box the centres can reach: the cavity's, less σ/2.
+                let (lo, hi) = config.domain.cavity().expect("prism and mesh chambers have a cavity").aabb();
+                let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
+                let z_hi = hi[2] - 0.5 * sigma;
+                let origin = [lo[0] + 0.5 * sigma, lo[1] + 0.5 * sigma, z_lo];
+                let extent = [hi[0] - lo[0] - sigma, hi[1] - lo[1] - sigma, z_hi - z_lo];
+                (Walls::Floor, Grid::new(origin, extent, sigma, false, n))
+            }
             Domain::PeriodicBox { packing_fraction } => {
                 let side = init::box_side(config.shot.count, sigma, packing_fraction);
                 (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], sigma, true, n))
@@ -304,7 +319,7 @@ impl Simulation {
         let r = &config.restitution;
         // The floor holds spheres when the sonotrode stands still, collisions within t_c are
         // made elastic, and the floor is not perfectly elastic (nothing then collapses).
-        let floor_holds = matches!(config.domain, Domain::Chamber { .. })
+        let floor_holds = config.domain.is_chamber()
             && config.sonotrode.amplitude_m == 0.0
             && config.collapse.tc_s > 0.0
             && config.gravity.g_m_s2 > 0.0
@@ -340,8 +355,9 @@ impl Simulation {
             stall: (f64::NAN, 0),
             search_from: f64::NEG_INFINITY,
         };
-        if !config.parts.is_empty() {
-            sim.features = Features::new(&config.parts, &sim.grid, sim.half_sigma);
+        let cavity = config.domain.cavity();
+        if !config.parts.is_empty() || cavity.is_some() {
+            sim.features = Features::new(&config.parts, cavity.as_ref(), &sim.grid, sim.half_sigma);
         }
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
@@ -390,7 +406,7 @@ impl Simulation {
     pub fn box_side(&self) -> Option<f64> {
         match self.walls {
             Walls::Box { side, .. } => Some(side),
-            Walls::Chamber { .. } => None,
+            Walls::Chamber { .. } | Walls::Floor => None,
         }
     }
 
@@ -491,6 +507,8 @@ impl Simulation {
                 let rho = (si.r[0] * si.r[0] + si.r[1] * si.r[1]).sqrt();
                 worst = worst.max((rho - rw2.sqrt()) / sigma);
                 worst = worst.max((si.r[2] - cover_z) / sigma);
+            }
+            if !matches!(self.walls, Walls::Box { .. }) {
                 let (s, _) = self.plate.motion(t);
                 worst = worst.max((s + self.half_sigma - si.r[2]) / sigma);
             }
@@ -678,21 +696,12 @@ impl Simulation {
 
     /// Sphere i's earliest wall contact and which wall, from its own time stamp.
     fn wall_time(&self, i: usize) -> (f64, u32) {
-        let Walls::Chamber { rw2, cover_z } = self.walls else { return (f64::INFINITY, NO_PARTNER) };
         let p = &self.p[i];
-        // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane. A sliding
-        // sphere is on it already.
-        let side = if self.sliding[i] { f64::INFINITY } else { first_entry(
-            rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]),
-            -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
-            -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
-        ) };
-        // Cover, eq (3): gap (H − σ/2) − z(τ).
-        let g = self.g_of(i);
-        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g);
-        let mut best = (p.t + side, SIDE_WALL);
-        if p.t + cover < best.0 {
-            best = (p.t + cover, COVER);
+        let mut best = (f64::INFINITY, NO_PARTNER);
+        match self.walls {
+            Walls::Box { .. } => return best,
+            Walls::Floor => {}
+            Walls::Chamber { rw2, cover_z } => best = self.cylinder_time(i, rw2, cover_z),
         }
         // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps. A sphere the
         // floor holds is on it already.
@@ -705,6 +714,26 @@ impl Simulation {
             best = (plate, SONOTRODE);
         }
         best
+    }
+
+    /// First contact of sphere i with the analytic cylinder's side wall or cover.
+    fn cylinder_time(&self, i: usize, rw2: f64, cover_z: f64) -> (f64, u32) {
+        let p = &self.p[i];
+        // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane. A sliding
+        // sphere is on it already.
+        let side = if self.sliding[i] { f64::INFINITY } else { first_entry(
+            rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]),
+            -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
+            -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
+        ) };
+        // Cover, eq (3): gap (H − σ/2) − z(τ).
+        let g = self.g_of(i);
+        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g);
+        if p.t + cover < p.t + side {
+            (p.t + cover, COVER)
+        } else {
+            (p.t + side, SIDE_WALL)
+        }
     }
 
     /// Earliest collision of i with the spheres in one cell, folded into `best`. Pairs with
@@ -1268,10 +1297,12 @@ impl Simulation {
         *best = (tau, RECHECK, 0);
     }
 
-    /// A contact with a part's feature f: the wall rule (eq (1), with c_T) along the normal
-    /// from the centre to the closest point of the feature's triangle, with the part's own
-    /// restitution law. A sphere sliding on the side wall is knocked off it, and meets the
-    /// wall again at once if the impulse pushed it there.
+    /// A contact with a static triangle's feature f, a part's or the chamber's: the wall
+    /// rule (eq (1), with c_T) along the normal from the centre to the closest point of the
+    /// feature's triangle, with the surface's restitution law (the part's own, or for the
+    /// chamber's triangles the side wall's or the cover's). A sphere sliding on the side
+    /// wall is knocked off it, and meets the wall again at once if the impulse pushed it
+    /// there.
     fn collide_part<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, f: u32, sink: &mut S) {
         self.advance(i, t);
         let v0 = self.p[i].v;
@@ -1281,20 +1312,20 @@ impl Simulation {
         let sigma = 2.0 * self.half_sigma;
         self.note_overlap((self.half_sigma - dist) / sigma);
         let n = d.map(|x| x / dist);
-        let (part, triangle) = self.features.owner(f);
+        let (kind, part, triangle) = self.features.owner(f);
         let vn = dot(v0, n);
         let contact = Some((part, triangle, n));
         if !(vn > 0.0) {
             self.counters.grazing += 1;
             let e = Impact {
-                kind: EventKind::Part, t, i, j: None, regularised: false, grazing: true, c: 1.0, vi0: v0, vj0: [0.0; 3],
+                kind, t, i, j: None, regularised: false, grazing: true, c: 1.0, vi0: v0, vj0: [0.0; 3],
                 delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
             };
             self.emit(e, true, sink);
             return;
         }
         let regularised = self.regularise(t, i, None);
-        let surface = self.part_surfaces[part as usize];
+        let surface = if kind == EventKind::Part { &self.part_surfaces[part as usize] } else { &self.surfaces[kind as usize] };
         let (c, ct) = if regularised { (1.0, 1.0) } else { (surface.normal(vn), surface.tangential()) };
         let mut v = wall_rule(v0, n, vn, c, ct);
         // A sphere the floor holds: pushed down, the floor takes the vertical part of the
@@ -1310,7 +1341,7 @@ impl Simulation {
         let was_sliding = self.sliding[i];
         self.set_sliding(i, false);
         let e = Impact {
-            kind: EventKind::Part, t, i, j: None, regularised, grazing: false, c, vi0: v0, vj0: [0.0; 3],
+            kind, t, i, j: None, regularised, grazing: false, c, vi0: v0, vj0: [0.0; 3],
             delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
         };
         self.book(e, !was_sliding, sink);

@@ -22,8 +22,10 @@
 //! - [`sphere_sphere`]: two spheres in accelerated relative motion;
 //! - [`sphere_triangle`]: a sphere against a triangle (face, edges, vertices), and the
 //!   closest point of a triangle;
-//! - [`trimesh`]: triangle meshes, checked (degenerate triangles, open edges) and measured.
+//! - [`trimesh`]: triangle meshes, checked (degenerate triangles, open edges) and measured;
+//! - [`columns`]: inside and clearance queries on a closed mesh, bucketed by xy columns.
 
+pub mod columns;
 pub mod distance;
 pub mod parabola;
 pub mod roots;

@@ -235,6 +235,35 @@ impl TriMesh {
         total / (4.0 * std::f64::consts::PI)
     }
 
+    /// The closed surface of a right prism over a regular polygon with `sides` sides and
+    /// circumradius `circumradius`, from z = 0 to z = `height`, normals outwards: vertex k
+    /// of each ring at angle θ₀ + 2πk/n. Each side is two triangles; the bottom and the top
+    /// are fans about the axis (their centres are vertices 2n and 2n + 1). The cross-section
+    /// area is (n/2) R² sin(2π/n).
+    pub fn prism(sides: u32, circumradius: f64, height: f64, theta0: f64) -> TriMesh {
+        let n = sides as usize;
+        let mut vertices = Vec::with_capacity(2 * n + 2);
+        for z in [0.0, height] {
+            for k in 0..n {
+                let th = theta0 + std::f64::consts::TAU * k as f64 / n as f64;
+                vertices.push([circumradius * th.cos(), circumradius * th.sin(), z]);
+            }
+        }
+        vertices.push([0.0, 0.0, 0.0]);
+        vertices.push([0.0, 0.0, height]);
+        let (bottom, top) = (2 * n as u32, 2 * n as u32 + 1);
+        let mut triangles = Vec::with_capacity(4 * n);
+        for k in 0..n as u32 {
+            let k1 = (k + 1) % n as u32;
+            let (a, b, c, d) = (k, k1, n as u32 + k1, n as u32 + k);
+            triangles.push([a, b, c]);
+            triangles.push([a, c, d]);
+            triangles.push([bottom, k1, k]);
+            triangles.push([top, d, c]);
+        }
+        TriMesh { vertices, triangles }
+    }
+
     /// Length of the longest edge, m.
     pub fn longest_edge(&self) -> f64 {
         self.edges().iter().map(|e| norm(sub(self.vertices[e[1] as usize], self.vertices[e[0] as usize]))).fold(0.0, f64::max)
@@ -251,6 +280,18 @@ mod tests {
         let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
         let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
         TriMesh::new(v, t).unwrap()
+    }
+
+    #[test]
+    fn a_prism_is_closed_with_the_polygon_s_area_times_its_height() {
+        for n in [3u32, 6, 256] {
+            let m = TriMesh::prism(n, 2.0, 3.0, 0.1);
+            m.check_closed().unwrap();
+            let area = 0.5 * n as f64 * 4.0 * (std::f64::consts::TAU / n as f64).sin();
+            assert!((m.signed_volume() - 3.0 * area).abs() < 1e-12 * area, "{n}: {}", m.signed_volume());
+            assert!((m.winding_number([0.3, -0.2, 1.0]) - 1.0).abs() < 1e-12);
+            TriMesh::new(m.vertices.clone(), m.triangles.clone()).unwrap();
+        }
     }
 
     #[test]

@@ -19,23 +19,27 @@ compile_error!("sonopeen's recording format is little-endian and read zero-copy;
 
 /// Version of the recording format written by this crate. Version 2 added parts: impacts
 /// on a part's triangle (`kind` ≥ 4), a fifth collision counter, and each part's placed mesh
-/// as an attachment.
-pub const FORMAT_VERSION: u32 = 2;
+/// as an attachment. Version 3 added prism and mesh chambers: their cavity as an attachment,
+/// and in a side-wall or cover impact on it, the triangle hit (`j`); the layouts are those
+/// of version 2.
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Topic and schema of the collision channel.
 pub const COLLISIONS_TOPIC: &str = "/collisions";
-pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v2";
+pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v3";
 /// Topic and schema of the keyframe channel.
 pub const KEYFRAMES_TOPIC: &str = "/keyframes";
-pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v2";
+pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v3";
 /// Topic and schema of the run-statistics channel.
 pub const STATS_TOPIC: &str = "/stats";
-pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v2";
+pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v3";
 
 /// The schema names of a format version, in channel order (collisions, keyframes, stats).
 pub fn schemas(version: u32) -> [&'static str; 3] {
-    if version >= 2 {
+    if version >= 3 {
         [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA]
+    } else if version == 2 {
+        ["sonopeen.CollisionBlock.v2", "sonopeen.Keyframe.v2", "sonopeen.RunStats.v2"]
     } else {
         ["sonopeen.CollisionBlock.v1", "sonopeen.Keyframe.v1", "sonopeen.RunStats.v1"]
     }
@@ -46,6 +50,8 @@ pub fn mesh_attachment_name(k: usize) -> String {
     format!("parts/{k}.mesh")
 }
 pub const MESH_MEDIA_TYPE: &str = "application/x-sonopeen-trimesh";
+/// Attachment name of a prism's or mesh chamber's cavity (format 3).
+pub const CHAMBER_MESH_ATTACHMENT: &str = "chamber.mesh";
 
 /// Kind codes from this one on are part impacts: part = kind − 4.
 pub const FIRST_PART_KIND: u8 = 4;
@@ -81,8 +87,9 @@ pub struct CollisionRecord {
     pub time_s: f64,
     /// The sphere (for a pair, the smaller index).
     pub i: u32,
-    /// The partner sphere; for a part impact, the triangle hit; `u32::MAX` for the
-    /// chamber's walls.
+    /// The partner sphere; for a part impact, the triangle hit; for a side-wall or cover
+    /// impact in a prism or mesh chamber, the cavity's triangle hit (version 3); `u32::MAX`
+    /// for the analytic chamber's walls and the sonotrode.
     pub j: u32,
     /// 0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k an impact on part k (version 2).
     pub kind: u8,
@@ -117,7 +124,7 @@ impl CollisionRecord {
         CollisionRecord {
             time_s: e.time,
             i: e.i,
-            j: if e.kind == EventKind::Part { e.triangle } else { e.j },
+            j: if e.kind == EventKind::Pair { e.j } else { e.triangle },
             kind: if e.kind == EventKind::Part { FIRST_PART_KIND + e.part as u8 } else { e.kind as u8 },
             flags: ((e.regularised as u8) * FLAG_REGULARISED)
                 | ((e.grazing as u8) * FLAG_GRAZING)
@@ -281,10 +288,11 @@ pub struct StatsRecord {
 
 /// Human-readable layout descriptions, stored as each channel's MCAP schema.
 pub const COLLISIONS_SCHEMA_TEXT: &str = "\
-sonopeen.CollisionBlock.v2: a block of collisions in time order, little-endian, no padding.
+sonopeen.CollisionBlock.v3: a block of collisions in time order, little-endian, no padding.
 u64 count, then count records of 42 bytes:
-  f64 time_s; u32 i; u32 j (the partner; for a part impact the triangle; 0xFFFFFFFF for the
-  chamber's walls); u8 kind (0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k part k);
+  f64 time_s; u32 i; u32 j (the partner; for a part impact the triangle; for a side-wall or
+  cover impact in a prism or mesh chamber, the triangle of attachment chamber.mesh; otherwise
+  0xFFFFFFFF); u8 kind (0 pair, 1 side wall, 2 cover, 3 sonotrode, 4 + k part k);
   u8 flags (bit 0 regularised by the TC model, bit 1 grazing, no impulse);
   f64 v[3]: for a wall, the velocity of i just after (m/s); for a pair, dv with
   v_i' = v_i + dv and v_j' = v_j - dv. Flags bits 2 and 3: i, j slide on the side wall after;
@@ -296,7 +304,7 @@ sphere sliding on the side wall, on the circle of radius R - sigma/2 at angular 
 Bincode 1 (legacy, fixint) of Vec<CollisionRecord>.";
 
 pub const KEYFRAMES_SCHEMA_TEXT: &str = "\
-sonopeen.Keyframe.v2: the full state of every sphere, little-endian, no padding.
+sonopeen.Keyframe.v3: the full state of every sphere, little-endian, no padding.
 f64 time_s; counters (u64 collisions[5]: pair, side wall, cover, sonotrode, parts, u64 regularised, u64 grazing,
 f64 pair_virial_m2_s, f64 max_overlap_sigma); u64 n; then n records of 72 bytes:
   f64 r[3] (m); f64 v[3] (m/s); f64 t (the sphere's own time stamp, s); f64 last_collision (s);
@@ -305,8 +313,8 @@ A sphere's state at time T >= t is its free flight from (r, v, t). Bincode 1 of
 struct { time_s, counters, spheres: Vec<SphereRecord> }.";
 
 pub const STATS_SCHEMA_TEXT: &str = "\
-sonopeen.RunStats.v2: periodic run statistics, little-endian, no padding, 96 bytes.
-f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v2).";
+sonopeen.RunStats.v3: periodic run statistics, little-endian, no padding, 96 bytes.
+f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v3).";
 
 /// Appends a collision block message: u64 count, then the records.
 pub fn encode_block(records: &[CollisionRecord], out: &mut Vec<u8>) {

@@ -60,8 +60,10 @@ pub struct Recording {
     config: Config,
     metadata: BTreeMap<String, String>,
     summary: Option<mcap::Summary>,
-    /// The file's format version (1 or 2).
+    /// The file's format version (1 to 3).
     version: u32,
+    /// A prism's or mesh chamber's cavity, whose triangles its wall impacts name.
+    cavity: Option<Arc<sonopeen_geometry::TriMesh>>,
 }
 
 /// What `sonopeen info` reports.
@@ -120,11 +122,11 @@ impl Recording {
         let toml = metadata
             .get("config_toml")
             .ok_or_else(|| RecordError::NotSonopeen { path: path.clone(), why: "no configuration in its metadata".into() })?;
-        // The parts' placed meshes travel as attachments `parts/k.mesh` (format 2).
-        let parts = sonopeen_config::parse(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
-            .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?
-            .parts
-            .len();
+        // The parts' placed meshes travel as attachments `parts/k.mesh` (format 2), a mesh
+        // chamber's as `chamber.mesh` (format 3).
+        let parsed = sonopeen_config::parse(sonopeen_config::Source::Text { toml, origin: "recorded configuration" }, &[])
+            .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
+        let parts = parsed.parts.len();
         let mut meshes = Vec::with_capacity(parts);
         for k in 0..parts {
             let name = mesh_attachment_name(k);
@@ -133,10 +135,21 @@ impl Recording {
                 .ok_or_else(|| RecordError::BadConfig { path: path.clone(), why: format!("part {k}'s mesh, attachment `{name}`, is missing") })?;
             meshes.push(decode_mesh(data).map_err(|e| RecordError::Corrupt { path: path.clone(), why: format!("attachment `{name}`: {e}") })?);
         }
-        let config = sonopeen_config::load_recorded(toml, meshes)
+        let cavity = match parsed.domain {
+            sonopeen_engine::config::Domain::Mesh(_) => {
+                let name = CHAMBER_MESH_ATTACHMENT;
+                let data = attachments
+                    .get(name)
+                    .ok_or_else(|| RecordError::BadConfig { path: path.clone(), why: format!("the chamber's mesh, attachment `{name}`, is missing") })?;
+                Some(decode_mesh(data).map_err(|e| RecordError::Corrupt { path: path.clone(), why: format!("attachment `{name}`: {e}") })?)
+            }
+            _ => None,
+        };
+        let config = sonopeen_config::load_recorded(toml, meshes, cavity)
             .map_err(|e| RecordError::BadConfig { path: path.clone(), why: e.to_string() })?;
         let summary = if summary_is_safe(&map) { mcap::Summary::read(&map).ok().flatten() } else { None };
-        Ok(Recording { path, map: Arc::new(map), config, metadata, summary, version })
+        let cavity = config.domain.cavity();
+        Ok(Recording { path, map: Arc::new(map), config, metadata, summary, version, cavity })
     }
 
     /// The file.
@@ -144,7 +157,12 @@ impl Recording {
         &self.path
     }
 
-    /// The configuration that was run.
+    /// A prism's or mesh chamber's cavity, as its wall impacts name its triangles.
+    pub fn cavity(&self) -> Option<&Arc<sonopeen_geometry::TriMesh>> {
+        self.cavity.as_ref()
+    }
+
+    /// The configuration that was run (parts and a mesh chamber with their recorded meshes).
     pub fn config(&self) -> &Config {
         &self.config
     }
@@ -1174,6 +1192,13 @@ impl<'a> Replayer<'a> {
                 }
                 Some(mesh.clone())
             }
+            None if (kind == EventKind::SideWall || kind == EventKind::Cover) && j != u32::MAX => {
+                let mesh = self.rec.cavity.as_ref().ok_or_else(|| self.rec.corrupt(format!("a wall impact names triangle {j}, but the chamber has no mesh")))?;
+                if j as usize >= mesh.triangles.len() {
+                    return Err(self.rec.corrupt(format!("a wall impact names triangle {j} of the chamber, which has {}", mesh.triangles.len())));
+                }
+                Some(mesh.clone())
+            }
             None => None,
         };
         let t = r.time_s;
@@ -1226,7 +1251,8 @@ impl<'a> Replayer<'a> {
             };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
-        // The contact as the engine found it: the closest point of the triangle to the centre.
+        // The contact as the engine found it: the closest point of the triangle to the centre
+        // (a part's, or a prism's or mesh chamber's wall).
         let (contact, normal) = match part {
             Some(mesh) => {
                 let q = mesh.triangle(j).closest_point(r_i);

@@ -166,6 +166,17 @@ impl Recorder {
             };
             writer.attach(&attachment).map_err(mcap_err.clone())?;
         }
+        // A prism's or mesh chamber's cavity, whose triangles its wall impacts name.
+        if let Some(cavity) = config.domain.cavity() {
+            let attachment = mcap::Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: CHAMBER_MESH_ATTACHMENT.to_string(),
+                media_type: MESH_MEDIA_TYPE.to_string(),
+                data: std::borrow::Cow::Owned(encode_mesh(&cavity)),
+            };
+            writer.attach(&attachment).map_err(mcap_err.clone())?;
+        }
         let mut channels = [0u16; 3];
         for (slot, (topic, schema, text)) in [
             (COLLISIONS_TOPIC, COLLISIONS_SCHEMA, COLLISIONS_SCHEMA_TEXT),

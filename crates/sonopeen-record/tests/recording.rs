@@ -223,12 +223,12 @@ fn bad_files_give_clear_errors_and_never_panic() {
     let path = temp("future.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
     let mut meta = std::collections::BTreeMap::new();
-    meta.insert("format_version".to_string(), "3".to_string());
+    meta.insert("format_version".to_string(), "4".to_string());
     w.write_metadata(&mcap::records::Metadata { name: "sonopeen".into(), metadata: meta }).unwrap();
     w.finish().unwrap();
     drop(w);
     let e = Recording::open(&path).err().unwrap();
-    assert!(matches!(e, RecordError::FutureVersion { found: 3, .. }), "{e}");
+    assert!(matches!(e, RecordError::FutureVersion { found: 4, .. }), "{e}");
     assert!(e.to_string().contains("upgrade sonopeen"));
 
     // A short attachment record, on which mcap 0.26's record parser panics (a slice
@@ -374,14 +374,47 @@ fn a_version_1_recording_still_reads_and_replays_exactly() {
     assert!(keyframes >= 2 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
     let last = rec.keyframes().last().unwrap().unwrap();
     assert_eq!(last.counters.total(), engine.len() as u64);
-    // Repacked, it becomes a version 2 file with the same events.
+    // Repacked, it becomes a file of the current version with the same events.
     let out = temp("v1-repacked.mcap");
     rec.repack_to(&out, true, 3).unwrap();
     let v2 = Recording::open(&out).unwrap();
-    assert_eq!(v2.info().unwrap().format_version, 2);
+    assert_eq!(v2.info().unwrap().format_version, sonopeen_record::layout::FORMAT_VERSION);
     let again: Vec<_> = v2.replay().map(|e| e.unwrap()).collect();
     assert_eq!(again, replayed);
     assert_eq!(v2.keyframes().last().unwrap().unwrap().counters, last.counters);
+}
+
+/// A version 2 recording, written by the format 2 writer (commit b24b65d: `sonopeen run
+/// --preset table1-n1000-pin --set shot.count=100 --set run.warmup_s=0.05 --duration 0.05
+/// --keyframe-interval 0.025`), still reads and replays exactly: every keyframe equals the
+/// replayed states, its part impacts name triangles of its mesh attachment, and repacked it
+/// becomes a current file with the same events.
+#[test]
+fn a_version_2_recording_still_reads_and_replays_exactly() {
+    let v2 = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/v2-pin-n100.mcap");
+    let rec = Recording::open(&v2).unwrap();
+    let info = rec.info().unwrap();
+    assert_eq!((info.format_version, rec.config().parts.len()), (2, 1));
+    assert_eq!(rec.config().parts[0].placed.triangles.len(), 10_752);
+    let (mut keyframes, mut mismatches, mut on_part) = (0, 0, 0);
+    let replayed: Vec<_> = rec
+        .replay()
+        .on_keyframe(|k, replayed| {
+            keyframes += 1;
+            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
+        })
+        .map(|e| e.unwrap())
+        .inspect(|e| on_part += e.record.part().is_some() as usize)
+        .collect();
+    assert!(keyframes >= 3 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
+    assert_eq!(on_part as u64, info.by_part["pin"]);
+    assert!(on_part > 0);
+    let out = temp("v2-repacked.mcap");
+    rec.repack_to(&out, true, 3).unwrap();
+    let v3 = Recording::open(&out).unwrap();
+    assert_eq!(v3.info().unwrap().format_version, sonopeen_record::layout::FORMAT_VERSION);
+    let again: Vec<_> = v3.replay().map(|e| e.unwrap()).collect();
+    assert_eq!(again, replayed);
 }
 
 /// The pin preset (a 10 752-triangle part hanging from the cover) recorded for a short while.

@@ -5,11 +5,14 @@ use sonopeen_engine::config::Domain;
 use sonopeen_engine::sonotrode::Plate;
 use sonopeen_engine::Config;
 
-/// What the viewer draws of a configuration: the cylinder, the shot and the plate's motion.
+/// What the viewer draws of a configuration: the chamber, the shot and the plate's motion.
 #[derive(Clone, Debug)]
 pub struct Chamber {
-    /// Inner radius R of the side wall, m.
+    /// Inner radius R of the side wall (a prism's or mesh chamber's largest distance of the
+    /// walls from the axis), m.
     pub radius: f64,
+    /// A prism's or mesh chamber's cavity (None for the analytic cylinder).
+    pub cavity: Option<std::sync::Arc<sonopeen_geometry::TriMesh>>,
     /// Height H of the cover above the sonotrode's mean surface, m.
     pub height: f64,
     /// Shot diameter σ, m.
@@ -26,9 +29,10 @@ pub struct Chamber {
 
 impl Chamber {
     pub fn new(config: &Config) -> Result<Chamber, VizError> {
-        let Domain::Chamber { radius_m, height_m } = config.domain else {
+        if !config.domain.is_chamber() {
             return Err(VizError::NotChamber { field: "domain.kind", value: "\"periodic_box\"".into() });
-        };
+        }
+        let (radius_m, height_m) = (config.domain.outer_radius_m(), config.domain.height_m());
         let s = &config.sonotrode;
         let peak = match s.waveform {
             sonopeen_engine::config::Waveform::Triangle => 4.0 * s.amplitude_m * s.frequency_hz,
@@ -36,6 +40,7 @@ impl Chamber {
         };
         Ok(Chamber {
             radius: radius_m,
+            cavity: config.domain.cavity(),
             height: height_m,
             diameter: config.shot.diameter_m,
             mass: config.shot.mass_kg(),
@@ -49,6 +54,30 @@ impl Chamber {
     pub fn sonotrode_z(&self, t: f64) -> f64 {
         self.plate.motion(t).0
     }
+}
+
+/// The edges of a cavity where its surface bends by more than `angle_deg` (the rims, a
+/// prism's corners), as segments: what outlines its shape without its facets.
+pub fn sharp_edges(mesh: &sonopeen_geometry::TriMesh, angle_deg: f64) -> Vec<Vec<[f32; 3]>> {
+    let cos = angle_deg.to_radians().cos();
+    mesh.edge_triangles()
+        .into_iter()
+        .filter(|(_, around)| {
+            around.len() != 2 || {
+                let (a, b) = (mesh.triangle(around[0] as usize).normal(), mesh.triangle(around[1] as usize).normal());
+                a[0] * b[0] + a[1] * b[1] + a[2] * b[2] < cos
+            }
+        })
+        .map(|(e, _)| e.iter().map(|&v| mesh.vertices[v as usize].map(|x| x as f32)).collect())
+        .collect()
+}
+
+/// The triangles of a cavity of one class (its cover, its floor), as a mesh of their own.
+pub fn cavity_surface(mesh: &sonopeen_geometry::TriMesh, class: sonopeen_engine::boundary::Class) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let classes = sonopeen_engine::boundary::classify(mesh);
+    let vertices = mesh.vertices.iter().map(|v| v.map(|x| x as f32)).collect();
+    let triangles = mesh.triangles.iter().zip(&classes).filter(|(_, c)| **c == class).map(|(t, _)| *t).collect();
+    (vertices, triangles)
 }
 
 /// `n` points of the circle of radius `r` about the z axis at height `z`, closed (the

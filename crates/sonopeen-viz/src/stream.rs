@@ -225,23 +225,37 @@ impl Stream {
         let c = &self.chamber;
         let rec = &self.rec;
         rec.log_static(paths::CHAMBER, &ViewCoordinates::RIGHT_HAND_Z_UP())?;
-        // The side wall: both rims and 24 generators.
-        let mut strips = vec![circle(c.radius, 0.0, 128), circle(c.radius, c.height, 128)];
-        for k in 0..24 {
-            let a = std::f64::consts::TAU * k as f64 / 24.0;
-            let (x, y) = ((c.radius * a.cos()) as f32, (c.radius * a.sin()) as f32);
-            strips.push(vec![[x, y, 0.0], [x, y, c.height as f32]]);
-        }
+        // The side wall: both rims and 24 generators of the cylinder, or a cavity's sharp
+        // edges (its rims and corners).
+        let strips = match &c.cavity {
+            Some(cavity) => crate::scene::sharp_edges(cavity, 20.0),
+            None => {
+                let mut strips = vec![circle(c.radius, 0.0, 128), circle(c.radius, c.height, 128)];
+                for k in 0..24 {
+                    let a = std::f64::consts::TAU * k as f64 / 24.0;
+                    let (x, y) = ((c.radius * a.cos()) as f32, (c.radius * a.sin()) as f32);
+                    strips.push(vec![[x, y, 0.0], [x, y, c.height as f32]]);
+                }
+                strips
+            }
+        };
         rec.log_static(
             paths::SIDE_WALL,
             &LineStrips3D::new(strips).with_radii([0.00015f32]).with_colors([Color::from_unmultiplied_rgba(150, 150, 160, 200)]),
         )?;
-        let (v, t) = disc(c.radius, c.height, 128);
+        use sonopeen_engine::boundary::Class;
+        let (v, t) = match &c.cavity {
+            Some(cavity) => crate::scene::cavity_surface(cavity, Class::Cover),
+            None => disc(c.radius, c.height, 128),
+        };
         rec.log_static(
             paths::COVER,
             &Mesh3D::new(v).with_triangle_indices(t).with_albedo_factor(rerun::datatypes::Rgba32::from_unmultiplied_rgba(120, 160, 220, 60)),
         )?;
-        let (v, t) = disc(c.radius, 0.0, 128);
+        let (v, t) = match &c.cavity {
+            Some(cavity) => crate::scene::cavity_surface(cavity, Class::Floor),
+            None => disc(c.radius, 0.0, 128),
+        };
         rec.log_static(
             paths::SONOTRODE_PLATE,
             &Mesh3D::new(v).with_triangle_indices(t).with_albedo_factor(rerun::datatypes::Rgba32::from_unmultiplied_rgba(200, 120, 60, 140)),
@@ -264,7 +278,7 @@ impl Stream {
         }
         let legend = format!(
             "# sonopeen\n\n\
-             {n} spheres of σ = {sigma} mm in a chamber of R = {r} mm, H = {h} mm; sonotrode {a} µm at {f} kHz \
+             {n} spheres of σ = {sigma} mm in {shape} of R = {r} mm, H = {h} mm; sonotrode {a} µm at {f} kHz \
              ({wave:?}), peak speed {peak:.3} m/s.\n\n\
              * **spheres**: true radius; colour = speed on viridis, 0 (dark) to {vmax:.3} m/s (yellow).\n\
              * **cover impacts**: the last {life} ms of impacts on the cover; colour = normal impact speed on inferno, \
@@ -276,6 +290,11 @@ impl Stream {
                elastic by the TC model since the stream began.\n\n\
              Timeline `sim_time` is simulated time; `frame` counts frames at {fps} per simulated second.",
             n = c.count,
+            shape = match &config.domain {
+                sonopeen_engine::config::Domain::Prism { sides, .. } => format!("a {sides}-sided prism chamber (circumradius)"),
+                sonopeen_engine::config::Domain::Mesh(m) => format!("a mesh chamber ({}, outer radius)", m.mesh),
+                _ => "a chamber".to_string(),
+            },
             sigma = c.diameter * 1e3,
             r = c.radius * 1e3,
             h = c.height * 1e3,

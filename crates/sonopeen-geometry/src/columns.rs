@@ -1,0 +1,133 @@
+//! Point queries on a closed mesh, bucketed by columns of the xy plane: whether a point is
+//! inside, and whether it lies further than a margin from every triangle. Used to place the
+//! shot in a mesh chamber and to measure the area its centres can reach.
+
+use crate::vector::{dot, sub, Vec3};
+use crate::TriMesh;
+
+/// A mesh's triangles listed in the square columns (of side `cell`, over the xy plane) that
+/// their bounding boxes overlap.
+#[derive(Clone, Debug)]
+pub struct ColumnIndex<'a> {
+    mesh: &'a TriMesh,
+    lo: [f64; 2],
+    cell: f64,
+    n: [usize; 2],
+    buckets: Vec<Vec<u32>>,
+    boxes: Vec<(Vec3, Vec3)>,
+    /// The mesh's bounding box.
+    bounds: (Vec3, Vec3),
+}
+
+impl<'a> ColumnIndex<'a> {
+    /// The index of `mesh` with columns `cell` wide (at most 2²⁰ of them: wider ones are
+    /// taken for a large mesh).
+    pub fn new(mesh: &'a TriMesh, cell: f64) -> ColumnIndex<'a> {
+        let (lo, hi) = mesh.aabb();
+        let span = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
+        let cell = cell.max(span / 1024.0);
+        let n = [0, 1].map(|a| (((hi[a] - lo[a]) / cell).floor() as usize + 1).max(1));
+        let mut buckets = vec![Vec::new(); n[0] * n[1]];
+        let boxes: Vec<(Vec3, Vec3)> = (0..mesh.triangles.len())
+            .map(|k| {
+                let v = mesh.triangle(k).vertices();
+                ([0, 1, 2].map(|a| v[0][a].min(v[1][a]).min(v[2][a])), [0, 1, 2].map(|a| v[0][a].max(v[1][a]).max(v[2][a])))
+            })
+            .collect();
+        let index = ColumnIndex { mesh, lo: [lo[0], lo[1]], cell, n, buckets: Vec::new(), boxes, bounds: (lo, hi) };
+        for (k, (blo, bhi)) in index.boxes.iter().enumerate() {
+            let (a, b) = (index.column_of(blo[0], blo[1]), index.column_of(bhi[0], bhi[1]));
+            for y in a[1]..=b[1] {
+                for x in a[0]..=b[0] {
+                    buckets[y * n[0] + x].push(k as u32);
+                }
+            }
+        }
+        ColumnIndex { buckets, ..index }
+    }
+
+    fn column_of(&self, x: f64, y: f64) -> [usize; 2] {
+        let c = |v: f64, a: usize| (((v - self.lo[a]) / self.cell).floor().max(0.0) as usize).min(self.n[a] - 1);
+        [c(x, 0), c(y, 1)]
+    }
+
+    /// Whether p lies inside the closed, outward-oriented mesh: the parity of the crossings
+    /// of the upward ray from p with the triangles over it. A ray that meets an edge or a
+    /// vertex, where the parity is ambiguous, falls back to the winding number
+    /// ([`TriMesh::winding_number`]).
+    pub fn contains(&self, p: Vec3) -> bool {
+        let (lo, hi) = self.bounds;
+        if (0..3).any(|a| p[a] < lo[a] || p[a] > hi[a]) {
+            return false;
+        }
+        let c = self.column_of(p[0], p[1]);
+        let mut crossings = 0u32;
+        for &k in &self.buckets[c[1] * self.n[0] + c[0]] {
+            let (blo, bhi) = self.boxes[k as usize];
+            if p[0] < blo[0] || p[0] > bhi[0] || p[1] < blo[1] || p[1] > bhi[1] || bhi[2] < p[2] {
+                continue;
+            }
+            let [a, b, c] = self.mesh.triangle(k as usize).vertices();
+            // Twice the signed areas of the shadow's sub-triangles: p's barycentric
+            // coordinates times twice the shadow's area.
+            let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (p[1] - u[1]) - (v[1] - u[1]) * (p[0] - u[0]);
+            let (wa, wb, wc) = (edge(b, c), edge(c, a), edge(a, b));
+            let total = wa + wb + wc;
+            if total == 0.0 {
+                continue; // a vertical triangle: the ray runs along its plane or misses it
+            }
+            let tol = 1e-12 * total.abs();
+            let w = [wa, wb, wc];
+            if w.iter().all(|x| x * total >= -tol) {
+                if w.iter().any(|x| x.abs() <= tol) {
+                    return self.mesh.winding_number(p) > 0.5;
+                }
+                let z = (wa * a[2] + wb * b[2] + wc * c[2]) / total;
+                if z == p[2] {
+                    return self.mesh.winding_number(p) > 0.5;
+                }
+                crossings += (z > p[2]) as u32;
+            }
+        }
+        crossings % 2 == 1
+    }
+
+    /// Whether p lies further than `margin` from every triangle k for which `counts(k)`.
+    pub fn clear(&self, p: Vec3, margin: f64, counts: impl Fn(usize) -> bool) -> bool {
+        let (a, b) = (self.column_of(p[0] - margin, p[1] - margin), self.column_of(p[0] + margin, p[1] + margin));
+        for y in a[1]..=b[1] {
+            for x in a[0]..=b[0] {
+                for &k in &self.buckets[y * self.n[0] + x] {
+                    let (blo, bhi) = self.boxes[k as usize];
+                    if (0..3).any(|ax| p[ax] < blo[ax] - margin || p[ax] > bhi[ax] + margin) || !counts(k as usize) {
+                        continue;
+                    }
+                    let d = sub(p, self.mesh.triangle(k as usize).closest_point(p));
+                    if dot(d, d) <= margin * margin {
+                        return false;
+                    }
+                }
+            }
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn points_of_a_prism_are_inside_or_outside_as_the_winding_number_says() {
+        let m = TriMesh::prism(6, 1.0, 2.0, 0.0);
+        let idx = ColumnIndex::new(&m, 0.3);
+        for k in 0..2000 {
+            // Points on a lattice through the axis and the fan's spokes (where the ray meets
+            // edges and vertices) and off it.
+            let p = [-1.2 + 0.1 * (k % 25) as f64, -1.2 + 0.1 * ((k / 25) % 25) as f64, -0.5 + 0.25 * (k / 625) as f64];
+            assert_eq!(idx.contains(p), m.winding_number(p) > 0.5, "{p:?}");
+        }
+        assert!(idx.clear([0.0, 0.0, 1.0], 0.8, |_| true));
+        assert!(!idx.clear([0.0, 0.0, 1.0], 0.9, |_| true));
+    }
+}
