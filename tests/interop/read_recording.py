@@ -82,20 +82,31 @@ class Replay:
                     np.array([-omega * self.rw * np.sin(phi), omega * self.rw * np.cos(phi), vz]))
         return np.array([r[0] + v[0] * dt, r[1] + v[1] * dt, z]), np.array([v[0], v[1], vz])
 
-    def apply(self, e):
+    def apply(self, e, triangle=None):
+        """Replays event e; `triangle` is the (a, b, c) it names, for an impact on one. A sphere
+        held after an event moves horizontally (v_z = 0); where it is captured it is placed on
+        its support: the floor (z = σ/2), or σ/2 above the contact point on a face."""
         t, i, j, kind, flags = float(e["time_s"]), int(e["i"]), int(e["j"]), int(e["kind"]), int(e["flags"])
         ri, vi = self.at(i, t)
         if kind == 0:
             rj, vj = self.at(j, t)
             vj = vj - e["v"]
             if flags & 32:
-                rj[2], vj[2] = self.half_sigma, 0.0
+                vj[2] = 0.0
+                if not self.held[j]:
+                    rj[2] = self.half_sigma
             self.r[j], self.v[j], self.t[j], self.sliding[j], self.held[j] = rj, vj, t, (flags & 8) != 0, (flags & 32) != 0
             vi = vi + e["v"]
         else:
             vi = e["v"].copy()
         if flags & 16:
-            ri[2], vi[2] = self.half_sigma, 0.0
+            vi[2] = 0.0
+            if not self.held[i]:
+                if triangle is not None:
+                    q = closest_point(ri, *triangle)
+                    ri[2] = ri[2] + (q[2] - ri[2]) + self.half_sigma
+                else:
+                    ri[2] = self.half_sigma
         self.r[i], self.v[i], self.t[i], self.sliding[i], self.held[i] = ri, vi, t, (flags & 4) != 0, (flags & 16) != 0
         return ri
 
@@ -135,11 +146,14 @@ def main(path, info_path):
                 if replay is None:
                     replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma)
                 for e in block:
-                    r = replay.apply(e)
                     on_triangle = e["kind"] >= 4 or (e["kind"] in (1, 2) and e["j"] != 0xFFFFFFFF)
-                    if on_triangle and (e["flags"] & 2) == 0:
+                    triangle = None
+                    if on_triangle:
                         vertices, triangles = meshes[e["kind"] - 4] if e["kind"] >= 4 else cavity
-                        a, b, c = vertices[triangles[e["j"]]]
+                        triangle = vertices[triangles[e["j"]]]
+                    r = replay.apply(e, triangle)
+                    if on_triangle and (e["flags"] & 2) == 0:
+                        a, b, c = triangle
                         gap = np.linalg.norm(r - closest_point(r, a, b, c)) - 0.5 * sigma
                         worst_gap = max(worst_gap, abs(gap))
                         wall_hits += e["kind"] < 4
@@ -194,7 +208,7 @@ def main(path, info_path):
     assert t_stats == t_key
     mass = config["shot"]["density_kg_m3"] * np.pi * sigma**3 / 6
     dt = t_key - spheres["t"]
-    # Spheres held by the floor (flags bit 1) feel no gravity.
+    # Spheres held by the floor or a face (flags bit 1) feel no gravity.
     g_each = np.where((spheres["flags"] & 2) != 0, 0.0, g)
     v = spheres["v"].copy()
     v[:, 2] -= g_each * dt
@@ -208,7 +222,7 @@ def main(path, info_path):
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
-          f"{stats} statistics, {len(hits)} part impacts and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor, "
+          f"{stats} statistics, {len(hits)} part impacts and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor or a face, "
           f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
 
 

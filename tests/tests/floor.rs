@@ -7,7 +7,8 @@
 //! Instead the floor captures it: it rests there, sliding horizontally, until the end.
 
 use sonopeen_engine::config::*;
-use sonopeen_engine::{Collision, EventKind, LazyState, Simulation};
+use sonopeen_engine::{Collision, EventKind, LazyState, Part, Simulation};
+use sonopeen_geometry::TriMesh;
 use sonopeen_tests::*;
 
 const G: f64 = 9.81;
@@ -105,4 +106,123 @@ fn a_settled_bed_on_a_static_inelastic_floor_costs_few_events() {
     assert!(c.total() < 20_000, "{} events in a simulated second", c.total());
     assert!(resting > 150, "{resting} resting");
     assert!(sim.max_overlap_now() < 1e-9, "overlap {} σ (largest at a contact {} σ)", sim.max_overlap_now(), c.max_overlap_sigma);
+}
+
+/// The elastic chamber with the sonotrode running (25 µm, 20 kHz: the floor holds nothing)
+/// and a ledge: a flat square plate 20 mm wide at z = 15 mm, its normals up, cut into a 4 × 4
+/// grid of squares (32 coplanar triangles), with restitution c (c_T = 1).
+fn ledge(c: f64, n: u32) -> Config {
+    let mut cfg = chamber(n, 0.035, 0.04, G);
+    cfg.sonotrode.amplitude_m = 25e-6;
+    cfg.collapse.tc_s = 1e-6;
+    let at = |i: usize, j: usize| [-0.01 + 0.005 * i as f64, -0.01 + 0.005 * j as f64, LEDGE];
+    let mut soup = Vec::new();
+    for i in 0..4 {
+        for j in 0..4 {
+            soup.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+            soup.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+        }
+    }
+    cfg.parts = vec![Part::from_placed("ledge", TriMesh::from_soup(&soup).unwrap(), surface(c, 1.0))];
+    cfg
+}
+
+const LEDGE: f64 = 0.015;
+
+/// The ledge with a rim: four vertical walls 4 mm high round its border (a tray), so that
+/// the shot that lands on it stays (held spheres slide without friction).
+fn tray(c: f64, n: u32) -> Config {
+    let mut cfg = ledge(c, n);
+    let mut soup: Vec<[[f64; 3]; 3]> = (0..cfg.parts[0].placed.triangles.len()).map(|k| cfg.parts[0].placed.triangle(k).vertices()).collect();
+    let (lo, hi, top) = (-0.01, 0.01, LEDGE + 0.004);
+    let corners = [[lo, lo], [hi, lo], [hi, hi], [lo, hi]];
+    for k in 0..4 {
+        let (a, b) = (corners[k], corners[(k + 1) % 4]);
+        let (p, q, r, s) = ([a[0], a[1], LEDGE], [b[0], b[1], LEDGE], [b[0], b[1], top], [a[0], a[1], top]);
+        soup.push([p, q, r]);
+        soup.push([p, r, s]);
+    }
+    cfg.parts = vec![Part::from_placed("tray", TriMesh::from_soup(&soup).unwrap(), surface(c, 1.0))];
+    cfg
+}
+
+#[test]
+fn a_sphere_settles_on_a_ledge_slides_across_it_and_falls_off_its_end() {
+    // Dropped from 10 mm above the ledge with c = 0.5 and a horizontal speed u: its landings
+    // come at c^k √(2 g h) (as on the floor), until a hop would last less than t_c; then
+    // the ledge holds it at z = 15 mm + σ/2, v_z = 0, and it slides at u over the ledge's
+    // 32 triangles to the edge x = 10 mm; 10⁻⁴ σ past it, at t = (10 mm + 10⁻⁴ σ − x₀)/u, it
+    // leaves the ledge (a grazing event on it) and falls.
+    let c = 0.5;
+    let u = 0.02;
+    let x0 = -0.008;
+    let cfg = ledge(c, 1);
+    let h = 0.01;
+    let start = state([x0, 0.0013, LEDGE + HALF + h], [u, 0.0, 0.0], false);
+    let mut sim = Simulation::from_states(&cfg, 0.0, &[start]).unwrap();
+    let mut events: Vec<Collision> = Vec::new();
+    sim.run_until(1.5, &mut events).unwrap();
+    let v0 = (2.0 * G * h).sqrt();
+    let landings = (0..).find(|&k| 2.0 * c.powi(k) * v0 / G < cfg.collapse.tc_s).unwrap() as usize;
+    let on_ledge: Vec<&Collision> = events.iter().filter(|e| e.kind == EventKind::Part).collect();
+    for (k, e) in on_ledge.iter().take(landings).enumerate() {
+        let want = c.powi(k as i32) * v0;
+        assert!((-e.v_i_before[2] - want).abs() < 1e-9 * v0, "landing {k}: {} vs {want}", -e.v_i_before[2]);
+    }
+    let capture = on_ledge[landings - 1];
+    assert!(capture.resting[0] && capture.after_i.v[2] == 0.0, "{capture:?}");
+    assert!((capture.after_i.r[2] - (LEDGE + HALF)).abs() < 1e-15, "{}", capture.after_i.r[2]);
+    // Next on the ledge: the grazing event where the centre passes its edge, no longer held.
+    let leave = on_ledge[landings];
+    let x_edge = 0.01 + 1e-4 * 2.0 * HALF;
+    let t_edge = (x_edge - x0) / u;
+    assert!(leave.grazing && !leave.resting[0], "{leave:?}");
+    assert!((leave.time - t_edge).abs() < 1e-12, "{} vs {t_edge}", leave.time);
+    assert!((leave.after_i.r[0] - x_edge).abs() < 1e-15 && (leave.after_i.r[2] - (LEDGE + HALF)).abs() < 1e-15);
+    // Nothing happened between capture and edge but crossing the ledge's triangles.
+    assert_eq!(events.iter().filter(|e| e.time > capture.time && e.time < leave.time).count(), 0);
+    // Off the ledge, it falls (after rolling over the edge) to the plate.
+    assert!(events.iter().any(|e| e.kind == EventKind::Sonotrode && e.time > leave.time));
+    assert_eq!(sim.counters().captures, 1);
+}
+
+#[test]
+fn a_bed_in_a_tray_settles_and_costs_few_events() {
+    // 150 spheres dropped into the tray (c = 0.5) and on the static inelastic floor below
+    // (the sonotrode switched off), with inelastic pairs and side wall (c = 0.5, c_T = 5/7):
+    // the shot settles on both, each sphere held by the floor or the tray's face. Once
+    // settled, the tray's face, rim and shot cost next to no events a simulated second (the
+    // floor's bed, a two-dimensional inelastic gas, goes on cooling by pair collisions).
+    let mut cfg = tray(0.5, 150);
+    cfg.sonotrode.amplitude_m = 0.0;
+    cfg.restitution.sonotrode = surface(0.5, 1.0);
+    cfg.restitution.pair = surface(0.5, 5.0 / 7.0);
+    cfg.restitution.side_wall = surface(0.5, 5.0 / 7.0);
+    cfg.initial.rms_speed_m_s = 0.05;
+    let mut sim = Simulation::new(&cfg).unwrap();
+    sim.run_until(3.0, &mut ()).unwrap();
+    sim.reset_counters();
+    let mut in_tray = 0u64;
+    let mut sink = sonopeen_engine::event::FnSink(|e: &Collision| {
+        if e.after_i.r[2] > LEDGE || e.kind == EventKind::Part {
+            in_tray += 1;
+        }
+    });
+    sim.run_until(4.0, &mut sink).unwrap();
+    let c = sim.counters().clone();
+    let held = (0..sim.len()).filter(|&i| sim.is_resting(i)).count();
+    let on_tray = (0..sim.len()).filter(|&i| sim.is_resting(i) && sim.state(i, sim.time()).r[2] > LEDGE).count();
+    println!(
+        "tray: {held} of {} spheres held, {on_tray} of them in the tray; in the fourth simulated second {in_tray} events in the \
+         tray and {} in all ({} pair, {} side wall, {} on the tray, {} regularised)",
+        sim.len(),
+        c.total(),
+        c.of(EventKind::Pair),
+        c.of(EventKind::SideWall),
+        c.part_collisions,
+        c.regularised
+    );
+    assert!(held == sim.len() && on_tray >= 5, "{held} held, {on_tray} in the tray");
+    assert!(in_tray < 1000, "{in_tray} events in the tray in a simulated second");
+    assert!(sim.max_overlap_now() < 1e-9 && c.max_overlap_sigma < 1e-9, "overlap {} σ", c.max_overlap_sigma);
 }

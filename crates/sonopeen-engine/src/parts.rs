@@ -153,9 +153,26 @@ pub const CHAMBER: u32 = u32::MAX;
 /// bent by θ < 10⁻⁶ as flat lets a sphere sink into it by at most ρ θ²/8 < 10⁻¹³ ρ.
 const FLAT_EDGE: f64 = 1e-6;
 
+/// No face: a boundary edge, or one whose neighbour is not a face the spheres meet.
+pub const NO_FACE: u32 = u32::MAX;
+
+/// How far past the edge where its support ends a held sphere's centre goes before it is
+/// released, in diameters (see [`Features::exit_time`]).
+pub const RELEASE_BEYOND_SIGMA: f64 = 1e-4;
+
+/// A face *holds* spheres (see [`crate::sim`]) when it faces up into the gas and its three
+/// vertices lie within this many diameters of one height: a sphere held on it moves
+/// horizontally, and stays within this of the face's plane.
+pub const HOLD_FLATNESS_SIGMA: f64 = 1e-10;
+
 #[derive(Clone, Copy, Debug)]
 struct Feature {
     shape: Shape,
+    /// For a face that holds spheres, the faces across its edges a → b, b → c, c → a (as
+    /// feature indices; [`NO_FACE`] where none).
+    across: [u32; 3],
+    /// Whether this face holds spheres.
+    holds: bool,
     /// What an impact on it is: [`EventKind::Part`] or, for the chamber's triangles, the
     /// side wall or the cover.
     kind: EventKind,
@@ -198,7 +215,7 @@ impl Features {
                 Some(Class::Cover) => Some(EventKind::Cover),
                 Some(Class::Floor) => None,
             };
-            let mut add = |shape: Shape, triangle: usize, kind: EventKind| {
+            let make = |shape: Shape, triangle: usize, kind: EventKind| {
                 let points: &[Vec3] = match &shape {
                     Shape::Face(t, _) => &[t.a, t.b, t.c],
                     Shape::Edge(a, b) => &[*a, *b],
@@ -215,14 +232,41 @@ impl Features {
                         hi[a] = hi[a].max(q[a] + grow);
                     }
                 }
-                features.push(Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi });
+                Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi, across: [NO_FACE; 3], holds: false }
             };
+            let first_face = features.len();
+            let mut face_of = vec![NO_FACE; mesh.triangles.len()];
             for k in 0..mesh.triangles.len() {
                 if let Some(kind) = kind_of(k) {
                     let tri = mesh.triangle(k);
-                    add(Shape::Face(tri, tri.scaled_normal()), k, kind);
+                    face_of[k] = features.len() as u32;
+                    let [a, b, c] = tri.vertices();
+                    let flat = a[2].max(b[2]).max(c[2]) - a[2].min(b[2]).min(c[2]) <= HOLD_FLATNESS_SIGMA * 2.0 * radius;
+                    let holds = flat && gas_side * tri.scaled_normal()[2] > 0.0;
+                    features.push(Feature { holds, ..make(Shape::Face(tri, tri.scaled_normal()), k, kind) });
                 }
             }
+            // The faces across each edge of a holding face, for spheres moving off it.
+            for (e, around) in mesh.edge_triangles() {
+                if around.len() != 2 {
+                    continue;
+                }
+                for (me, other) in [(around[0], around[1]), (around[1], around[0])] {
+                    let f = face_of[me as usize];
+                    if f == NO_FACE || !features[f as usize].holds {
+                        continue;
+                    }
+                    let t = mesh.triangles[me as usize];
+                    let slot = (0..3).find(|&k| {
+                        let (a, b) = (t[k], t[(k + 1) % 3]);
+                        [a.min(b), a.max(b)] == e
+                    });
+                    if let Some(k) = slot {
+                        features[f as usize].across[k] = face_of[other as usize];
+                    }
+                }
+            }
+            debug_assert!(features[first_face..].iter().all(|f| matches!(f.shape, Shape::Face(..))));
             // Each edge and vertex is reported as hit on the first triangle that holds it
             // (and is not the floor).
             let mut vertex_kept = vec![false; mesh.vertices.len()];
@@ -235,7 +279,7 @@ impl Features {
                 vertex_kept[e[1] as usize] = true;
                 if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
                     // The lower vertex index first, so that each edge is solved one way only.
-                    add(Shape::Edge(p0, p1), owner as usize, kind_of(owner as usize).expect("not the floor"));
+                    features.push(make(Shape::Edge(p0, p1), owner as usize, kind_of(owner as usize).expect("not the floor")));
                 }
             }
             for (v, around) in mesh.vertex_triangles().iter().enumerate() {
@@ -243,7 +287,7 @@ impl Features {
                     continue;
                 }
                 if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
-                    add(Shape::Vertex(mesh.vertices[v]), owner as usize, kind_of(owner as usize).expect("not the floor"));
+                    features.push(make(Shape::Vertex(mesh.vertices[v]), owner as usize, kind_of(owner as usize).expect("not the floor")));
                 }
             }
         }
@@ -333,6 +377,73 @@ impl Features {
     #[inline]
     pub fn is_face(&self, f: u32) -> bool {
         matches!(self.features[f as usize].shape, Shape::Face(..))
+    }
+
+    /// Whether feature f is a face that holds spheres (see [`HOLD_FLATNESS_SIGMA`]).
+    #[inline]
+    pub fn holds(&self, f: u32) -> bool {
+        self.features[f as usize].holds
+    }
+
+    /// For a sphere held on face f whose centre moves horizontally at height z + σ/2,
+    /// (x, y)(τ) = p + u τ from its time stamp: the first τ ≥ 0 at which the centre leaves
+    /// the face's shadow on the xy plane, and through which edge (0: a → b, 1: b → c, 2:
+    /// c → a). Each edge's signed area s(τ) = (b − a) × (p(τ) − a) = |b − a| × (distance
+    /// inside), linear in τ, has the sign of the opposite vertex's inside. Across an edge to a
+    /// face that goes on holding ([`Features::continues`]) the centre leaves where s = 0; over
+    /// an edge where the support ends, once it is [`RELEASE_BEYOND_SIGMA`] σ past it: a centre
+    /// released right above the edge would touch it with no normal speed while gravity pulls
+    /// it in, a contact at one instant that never resolves, where a hair past it the sphere
+    /// falls onto the edge and rolls off it in a few bounces.
+    pub fn exit_time(&self, f: u32, p: [f64; 2], u: [f64; 2], z: f64, sigma: f64) -> (f64, u32) {
+        let Shape::Face(tri, _) = self.features[f as usize].shape else { return (f64::INFINITY, 0) };
+        let v = tri.vertices();
+        let mut best = (f64::INFINITY, 0);
+        for k in 0..3 {
+            let (a, b, c) = (v[k], v[(k + 1) % 3], v[(k + 2) % 3]);
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let inside = e[0] * (c[1] - a[1]) - e[1] * (c[0] - a[0]);
+            let s0 = inside.signum() * (e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0]));
+            let s1 = inside.signum() * (e[0] * u[1] - e[1] * u[0]);
+            if s1 < 0.0 {
+                let beyond = if self.continues(f, k as u32, z, sigma).is_some() { 0.0 } else { RELEASE_BEYOND_SIGMA * sigma };
+                let tau = (-(s0 + beyond * e[0].hypot(e[1])) / s1).max(0.0);
+                if tau < best.0 {
+                    best = (tau, k as u32);
+                }
+            }
+        }
+        best
+    }
+
+    /// The face across edge k of holding face f, if it holds spheres at the same height
+    /// (within [`HOLD_FLATNESS_SIGMA`] of `z`, the plane a sphere held on f moves over).
+    pub fn continues(&self, f: u32, k: u32, z: f64, sigma: f64) -> Option<u32> {
+        let next = self.features[f as usize].across[k as usize];
+        if next == NO_FACE || !self.features[next as usize].holds {
+            return None;
+        }
+        let Shape::Face(tri, _) = self.features[next as usize].shape else { return None };
+        tri.vertices().iter().all(|v| (v[2] - z).abs() <= HOLD_FLATNESS_SIGMA * sigma).then_some(next)
+    }
+
+    /// The holding face listed in `cell` under a held centre p: whose plane lies σ/2 below
+    /// it (within [`HOLD_FLATNESS_SIGMA`]) and whose shadow holds its (x, y). For a resumed
+    /// run, whose keyframe says only that the sphere is held.
+    pub fn support_under(&self, p: Vec3, cell: usize, radius: f64) -> Option<u32> {
+        self.in_cell(cell).iter().copied().find(|&f| {
+            let Shape::Face(tri, _) = self.features[f as usize].shape else { return false };
+            if !self.features[f as usize].holds || (tri.a[2] + radius - p[2]).abs() > HOLD_FLATNESS_SIGMA * 2.0 * radius {
+                return false;
+            }
+            // Inside the shadow (its boundary included): every signed area ≥ 0.
+            let v = tri.vertices();
+            (0..3).all(|k| {
+                let (a, b, c) = (v[k], v[(k + 1) % 3], v[(k + 2) % 3]);
+                let inside = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+                inside.signum() * ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) >= 0.0
+            })
+        })
     }
 
     /// The point of feature f's triangle closest to p.

@@ -43,7 +43,7 @@ use crate::config::{Config, ConfigError, Domain, Surface};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
 use crate::math::{dot, first_entry, flight, free_flight, sub};
-use crate::parts::Features;
+use crate::parts::{Features, NO_FACE};
 use sonopeen_geometry::Parabola;
 use crate::sonotrode::{Plate, Vertical};
 use serde::{Deserialize, Serialize};
@@ -59,6 +59,9 @@ const NO_PARTNER: u32 = u32::MAX;
 const RECHECK: u32 = u32::MAX - 4;
 /// Partner code of a part's feature; the slot's `partner_count` holds the feature's index.
 const PART: u32 = u32::MAX - 5;
+/// Partner code of a held sphere's centre leaving its face's shadow; the slot's
+/// `partner_count` holds the edge.
+const SUPPORT_EXIT: u32 = u32::MAX - 6;
 
 /// Iterations of the sliding-pair search before it defers to a re-check.
 const SLIDE_SEARCH_ITERATIONS: u32 = 400;
@@ -79,8 +82,9 @@ pub struct LazyState {
     /// True while the sphere slides on the side wall ([`crate::math::slide_flight`]).
     #[serde(default)]
     pub sliding: bool,
-    /// True while the sphere rests on the static floor (the sonotrode at A = 0): its
-    /// centre at z = σ/2 with v_z = 0, moving horizontally only.
+    /// True while the sphere is held: by the static floor (the sonotrode at A = 0), its
+    /// centre at z = σ/2, or by a level face of a part or a mesh chamber, σ/2 above it; with
+    /// v_z = 0, moving horizontally only.
     #[serde(default)]
     pub resting: bool,
 }
@@ -246,6 +250,11 @@ pub struct Simulation {
     /// Whether the floor can hold spheres: a static sonotrode (A = 0), a TC model, and an
     /// inelastic floor (see [`Simulation::floor_captures`]).
     floor_holds: bool,
+    /// Whether static faces can hold spheres: a TC model and gravity (see
+    /// [`Simulation::face_captures`]).
+    faces_hold: bool,
+    /// The holding face under each held sphere ([`NO_FACE`] on the floor, or when not held).
+    support: Vec<u32>,
     /// Radius of the circle the centres of sliding spheres run on, R − σ/2 (0 in a box).
     rw: f64,
     ucell: Vec<[i32; 3]>,
@@ -324,6 +333,9 @@ impl Simulation {
             && config.collapse.tc_s > 0.0
             && config.gravity.g_m_s2 > 0.0
             && !matches!(r.sonotrode, Surface::Constant { c, .. } if c >= 1.0);
+        // Static faces hold spheres under the same conditions, whatever the plate does (their
+        // own law decides whether they are elastic: see `Simulation::face_captures`).
+        let faces_hold = config.domain.is_chamber() && config.collapse.tc_s > 0.0 && config.gravity.g_m_s2 > 0.0;
         let mut sim = Simulation {
             config: config.clone(),
             sigma2: sigma * sigma,
@@ -338,9 +350,11 @@ impl Simulation {
             p: Vec::with_capacity(n),
             sliding: states.iter().map(|s| s.sliding && rw > 0.0).collect(),
             n_sliding: states.iter().filter(|s| s.sliding && rw > 0.0).count(),
-            resting: states.iter().map(|s| s.resting && floor_holds).collect(),
-            n_resting: states.iter().filter(|s| s.resting && floor_holds).count(),
+            resting: vec![false; n],
+            n_resting: 0,
+            support: vec![NO_FACE; n],
             floor_holds,
+            faces_hold,
             rw,
             ucell: Vec::with_capacity(n),
             last: Vec::with_capacity(n),
@@ -362,10 +376,19 @@ impl Simulation {
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
             let slide = (s.sliding && rw > 0.0).then_some(rw);
-            let g = if s.resting && floor_holds { 0.0 } else { sim.g };
-            let (r_now, _) = flight(s.r, s.v, g, time - s.t, slide);
+            // A held sphere (which moves horizontally) rests on the floor at z = σ/2, or on
+            // the holding face under it.
+            let mut held = s.resting && floor_holds && s.r[2] == sim.half_sigma;
+            let (r_now, _) = flight(s.r, s.v, if s.resting { 0.0 } else { sim.g }, time - s.t, slide);
             let c = sim.grid.coords_of(r_now);
             let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
+            if s.resting && !held && faces_hold && !sim.features.is_empty() {
+                if let Some(f) = sim.features.support_under(r_now, cell as usize, sim.half_sigma) {
+                    sim.support[i] = f;
+                    held = true;
+                }
+            }
+            sim.set_resting(i, held);
             sim.grid.insert(cell as usize, i as u32);
             sim.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
             sim.ucell.push(c);
@@ -695,25 +718,33 @@ impl Simulation {
     }
 
     /// Sphere i's earliest wall contact and which wall, from its own time stamp.
-    fn wall_time(&self, i: usize) -> (f64, u32) {
+    fn wall_time(&self, i: usize) -> (f64, u32, u32) {
         let p = &self.p[i];
         let mut best = (f64::INFINITY, NO_PARTNER);
         match self.walls {
-            Walls::Box { .. } => return best,
+            Walls::Box { .. } => return (best.0, best.1, 0),
             Walls::Floor => {}
             Walls::Chamber { rw2, cover_z } => best = self.cylinder_time(i, rw2, cover_z),
         }
-        // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps. A sphere the
-        // floor holds is on it already.
+        // Sonotrode, eq (2): ramp by ramp, only inside the band it sweeps. A held sphere
+        // is on the floor already, or on a face above the band; on a face, it moves on until
+        // its centre leaves the face's shadow.
         if self.resting[i] {
-            return best;
+            let f = self.support[i];
+            if f != NO_FACE {
+                let (tau, edge) = self.features.exit_time(f, [p.r[0], p.r[1]], [p.v[0], p.v[1]], p.r[2] - self.half_sigma, 2.0 * self.half_sigma);
+                if p.t + tau < best.0 {
+                    return (p.t + tau, SUPPORT_EXIT, edge);
+                }
+            }
+            return (best.0, best.1, 0);
         }
         let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
         let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
         if plate < best.0 {
             best = (plate, SONOTRODE);
         }
-        best
+        (best.0, best.1, 0)
     }
 
     /// First contact of sphere i with the analytic cylinder's side wall or cover.
@@ -814,8 +845,7 @@ impl Simulation {
 
     /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
     fn predict(&mut self, i: usize) {
-        let (tw, w) = self.wall_time(i);
-        let mut best = (tw, w, 0u32);
+        let mut best = self.wall_time(i);
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);
         if !self.features.is_empty() {
@@ -912,6 +942,7 @@ impl Simulation {
             COVER => self.collide_wall(i, t, EventKind::Cover, sink),
             SONOTRODE => self.collide_wall(i, t, EventKind::Sonotrode, sink),
             PART => self.collide_part(i, t, s.partner_count, sink),
+            SUPPORT_EXIT => self.leave_face(i, t, s.partner_count, sink),
             NO_PARTNER => unreachable!("an entry with no partner has an infinite time"),
             RECHECK => {
                 self.counters.rechecks += 1;
@@ -1078,6 +1109,9 @@ impl Simulation {
     }
 
     fn set_resting(&mut self, i: usize, resting: bool) {
+        if !resting {
+            self.support[i] = NO_FACE;
+        }
         set_flag(&mut self.resting, &mut self.n_resting, i, resting);
     }
 
@@ -1089,6 +1123,44 @@ impl Simulation {
     /// up is below ½ m (g t_c / 2)², 10⁻¹¹ of m g σ for the paper's t_c.
     fn floor_captures(&self, vz: f64) -> bool {
         self.floor_holds && vz >= 0.0 && 2.0 * vz < self.g * self.tc
+    }
+
+    /// Whether a holding face (see [`crate::parts::HOLD_FLATNESS_SIGMA`]) captures a sphere
+    /// leaving it at vertical speed v_z ≥ 0 with restitution c: as the floor does
+    /// ([`Simulation::floor_captures`]), when its next landing would come within t_c; not if
+    /// the face is perfectly elastic (nothing then collapses).
+    fn face_captures(&self, vz: f64, c: f64) -> bool {
+        self.faces_hold && c < 1.0 && vz >= 0.0 && 2.0 * vz < self.g * self.tc
+    }
+
+    /// Sphere i, held on face f, reaches edge k of its shadow at t: if the face across holds
+    /// spheres at the same height, it goes on over that one; otherwise it leaves its support
+    /// into free flight, reported as a grazing event on f (no impulse), after which a replay
+    /// flies it under gravity again.
+    fn leave_face<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, k: u32, sink: &mut S) {
+        let f = self.support[i];
+        let z = self.p[i].r[2] - self.half_sigma;
+        if let Some(next) = self.features.continues(f, k, z, 2.0 * self.half_sigma) {
+            // Its lazy state is untouched: the flight does not change, only the face whose
+            // edges end it.
+            self.support[i] = next;
+            self.counters.rechecks += 1;
+            self.predict(i);
+            return;
+        }
+        self.advance(i, t);
+        self.set_resting(i, false);
+        let r = self.p[i].r;
+        let d = sub(self.features.closest_point(f, r), r);
+        let n = d.map(|x| x / dot(d, d).sqrt());
+        let (kind, part, triangle) = self.features.owner(f);
+        self.counters.grazing += 1;
+        let v = self.p[i].v;
+        let e = Impact {
+            kind, t, i, j: None, regularised: false, grazing: true, c: 1.0, vi0: v, vj0: [0.0; 3],
+            delta_v: [0.0; 3], wall_velocity: 0.0, part: Some((part, triangle, n)),
+        };
+        self.emit(e, true, sink);
     }
 
     fn set_sliding(&mut self, i: usize, sliding: bool) {
@@ -1108,8 +1180,10 @@ impl Simulation {
     /// §3.1), so the sphere goes straight to their limit and slides on the wall, keeping its
     /// tangential velocity. The radial kinetic energy given up is below ½ m u*², with
     /// u* = t_c v_t² / 2(R − σ/2), about 10⁻¹⁰ of the sphere's.
-    fn capturable(&self, v: [f64; 3], n: [f64; 3]) -> bool {
-        if self.tc <= 0.0 || matches!(self.surfaces[EventKind::SideWall as usize], Surface::Constant { c, .. } if c >= 1.0) {
+    fn capturable(&self, v: [f64; 3], n: [f64; 3], i: usize) -> bool {
+        // A sphere held on a face stays off the wall's slide (its centre would then move on
+        // a circle, over a face whose edges are straight).
+        if self.support[i] != NO_FACE || self.tc <= 0.0 || matches!(self.surfaces[EventKind::SideWall as usize], Surface::Constant { c, .. } if c >= 1.0) {
             return false;
         }
         let vn = dot(v, n);
@@ -1129,7 +1203,7 @@ impl Simulation {
         let v = self.p[i].v;
         if dot(v, n) > 0.0 {
             self.side_wall_impulse(i, t, sink);
-        } else if self.capturable(v, n) {
+        } else if self.capturable(v, n, i) {
             let vn = dot(v, n);
             self.p[i].v = [v[0] - vn * n[0], v[1] - vn * n[1], v[2]];
             self.set_sliding(i, true);
@@ -1146,7 +1220,7 @@ impl Simulation {
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
         let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.capturable(v, n) {
+        if self.capturable(v, n, i) {
             let vr = dot(v, n);
             v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
             self.set_sliding(i, true);
@@ -1179,6 +1253,18 @@ impl Simulation {
         // Normal approach speed relative to the wall, > 0 when approaching.
         let vn = dot(v0, n) - wall_v;
         if vn <= 0.0 {
+            if kind == EventKind::SideWall && self.rw > 0.0 {
+                // At the curved wall and moving along it (to round-off): a straight flight
+                // would cross it at once, and an impulse along n changes nothing, however
+                // elastic the wall. The sphere slides on it, which is that flight's limit (a
+                // held sphere leaves its face for it; the floor may go on holding it).
+                if self.support[i] != NO_FACE {
+                    self.set_resting(i, false);
+                }
+                self.p[i].v = [v0[0] - vn * n[0], v0[1] - vn * n[1], v0[2]];
+                self.set_sliding(i, true);
+                self.counters.captures += 1;
+            }
             let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
             self.grazed(kind, t, i, None, v0, [0.0; 3], plate_v, true, sink);
             return;
@@ -1328,14 +1414,22 @@ impl Simulation {
         let surface = if kind == EventKind::Part { &self.part_surfaces[part as usize] } else { &self.surfaces[kind as usize] };
         let (c, ct) = if regularised { (1.0, 1.0) } else { (surface.normal(vn), surface.tangential()) };
         let mut v = wall_rule(v0, n, vn, c, ct);
-        // A sphere the floor holds: pushed down, the floor takes the vertical part of the
-        // impulse; pushed up, it leaves the floor.
+        // A held sphere: pushed down, its support takes the vertical part of the impulse;
+        // pushed up, it leaves it.
         if self.resting[i] {
             if v[2] <= 0.0 {
                 v[2] = 0.0;
             } else {
                 self.set_resting(i, false);
             }
+        } else if self.features.holds(f) && !self.sliding[i] && self.face_captures(v[2], c) {
+            // Held by the face: on its plane exactly (z = q_z + σ/2 with q the contact, as
+            // the replay places it too), v_z = 0.
+            v[2] = 0.0;
+            self.p[i].r[2] = r[2] + d[2] + self.half_sigma;
+            self.set_resting(i, true);
+            self.support[i] = f;
+            self.counters.captures += 1;
         }
         self.p[i].v = v;
         let was_sliding = self.sliding[i];

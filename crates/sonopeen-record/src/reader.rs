@@ -1221,13 +1221,34 @@ impl<'a> Replayer<'a> {
         } else {
             (r.v, [0.0; 3])
         };
-        // A sphere the floor holds after the event sits on it exactly, with v_z = 0.
+        // The contact as the engine found it: the closest point of the triangle to the centre
+        // (a part's, or a prism's or mesh chamber's wall).
+        let (contact, normal) = match &part {
+            Some(mesh) => {
+                let q = mesh.triangle(j).closest_point(r_i);
+                let d = [q[0] - r_i[0], q[1] - r_i[1], q[2] - r_i[2]];
+                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                (q, d.map(|x| x / len))
+            }
+            None => ([0.0; 3], [0.0; 3]),
+        };
+        // A sphere held after the event moves horizontally, v_z = 0. Where it is captured
+        // it is placed on its support exactly, as the engine places it: on the floor,
+        // z = σ/2; on a face, σ/2 above the contact point. While held its z stays.
         let (mut r_i, mut r_j, mut v_i_after, mut v_j_after) = (r_i, r_j, v_i_after, v_j_after);
         if r.flags & FLAG_RESTING_I != 0 {
-            (r_i[2], v_i_after[2]) = (self.half_sigma, 0.0);
+            v_i_after[2] = 0.0;
+            if part.is_some() && !self.states[i].resting {
+                r_i[2] = r_i[2] + (contact[2] - r_i[2]) + self.half_sigma;
+            } else if part.is_none() && !self.states[i].resting {
+                r_i[2] = self.half_sigma;
+            }
         }
         if kind == EventKind::Pair && r.flags & FLAG_RESTING_J != 0 {
-            (r_j[2], v_j_after[2]) = (self.half_sigma, 0.0);
+            v_j_after[2] = 0.0;
+            if !self.states[j].resting {
+                r_j[2] = self.half_sigma;
+            }
         }
         let last = |s: &LazyState| if grazing { s.last_collision } else { t };
         let si = &mut self.states[i];
@@ -1251,17 +1272,6 @@ impl<'a> Replayer<'a> {
             };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
-        // The contact as the engine found it: the closest point of the triangle to the centre
-        // (a part's, or a prism's or mesh chamber's wall).
-        let (contact, normal) = match part {
-            Some(mesh) => {
-                let q = mesh.triangle(j).closest_point(r_i);
-                let d = [q[0] - r_i[0], q[1] - r_i[1], q[2] - r_i[2]];
-                let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                (q, d.map(|x| x / len))
-            }
-            None => ([0.0; 3], [0.0; 3]),
-        };
         self.time = t;
         let c = &mut self.current;
         c.record = r;

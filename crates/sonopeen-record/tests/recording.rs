@@ -500,3 +500,63 @@ fn spheres_held_by_the_floor_replay_and_resume_exactly() {
     session::resume(&cut, 0.01, &mut ()).unwrap();
     assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
 }
+
+/// A tray at z = 15 mm: a 20 mm square face (normals up) cut into 8 triangles, with a rim
+/// of four vertical walls 4 mm high.
+fn tray() -> sonopeen_geometry::TriMesh {
+    let z = 0.015;
+    let at = |i: usize, j: usize| [-0.01 + 0.01 * i as f64, -0.01 + 0.01 * j as f64, z];
+    let mut soup = Vec::new();
+    for i in 0..2 {
+        for j in 0..2 {
+            soup.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+            soup.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+        }
+    }
+    let c = [[-0.01, -0.01], [0.01, -0.01], [0.01, 0.01], [-0.01, 0.01]];
+    for k in 0..4 {
+        let (a, b) = (c[k], c[(k + 1) % 4]);
+        let (p, q, r, s) = ([a[0], a[1], z], [b[0], b[1], z], [b[0], b[1], z + 0.004], [a[0], a[1], z + 0.004]);
+        soup.push([p, q, r]);
+        soup.push([p, r, s]);
+    }
+    sonopeen_geometry::TriMesh::from_soup(&soup).unwrap()
+}
+
+#[test]
+fn spheres_held_by_a_face_replay_and_resume_exactly() {
+    // The §3.1 chamber, sonotrode off, inelastic floor, and an inelastic tray part: shot
+    // settles on the floor and in the tray, each held (on the tray: placed σ/2 above the
+    // contact at its capture, then moving horizontally until it leaves the tray's face).
+    let mut cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("sec3.1-cw0.60"),
+        &["sonotrode.amplitude_m=0".into(), "restitution.sonotrode.c=0.5".into(), "run.warmup_s=0.1".into(), "run.duration_s=1.0".into()],
+    )
+    .unwrap();
+    cfg.parts = vec![sonopeen_engine::Part::from_placed("tray", tray(), sonopeen_engine::config::Surface::Constant { c: 0.5, tangential: 1.0 })];
+    cfg.validate().unwrap();
+    let path = record(&cfg, "tray.mcap");
+    let rec = Recording::open(&path).unwrap();
+    let (mut checked, mut mismatches) = (0, 0);
+    let events: Vec<_> = rec
+        .replay()
+        .on_keyframe(|k, replayed| {
+            checked += 1;
+            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
+        })
+        .map(|e| e.unwrap())
+        .collect();
+    let last = rec.keyframes().last().unwrap().unwrap();
+    let in_tray = last.spheres.iter().filter(|s| s.resting && s.r[2] > 0.015).count();
+    assert!(in_tray >= 3, "{in_tray} spheres held in the tray at the end");
+    assert!(checked >= 10 && mismatches == 0, "{checked} keyframes, {mismatches} mismatches");
+    assert!(events.iter().any(|e| e.record.part().is_some() && e.record.flags & sonopeen_record::layout::FLAG_RESTING_I != 0));
+    let mut sim = Simulation::new(&cfg).unwrap();
+    sim.run_until(1.1, &mut ()).unwrap();
+    assert_eq!(rec.states_at(&[1.1]).unwrap()[0], sim.states());
+    let whole = std::fs::read(&path).unwrap();
+    let cut = temp("tray-cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    session::resume(&cut, 0.01, &mut ()).unwrap();
+    assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
+}
