@@ -13,6 +13,9 @@ pin.stl -- a cylindrical pin with a shoulder fillet, the test part of issue 11: 
     cover (H = 40 mm) with translate_m = [0, 0, 0.015]. A surface of revolution: 128 segments
     around, 10 752 triangles.
 
+flange.stl -- a flanged sample (a 34.98 mm disc with an 8 mm boss) that replaces the Table 1 cover
+    (see flange() below).
+
 cylinder.stl -- the paper's chamber (R = 35 mm, H = 40 mm) as a closed mesh of its cavity, for
     validating mesh chambers against the analytic cylinder (see cylinder() below).
 """
@@ -115,6 +118,19 @@ def cylinder():
     return tris
 
 
+def flange():
+    """A flanged sample that replaces the cover: a disc of radius 34.98 mm and 2 mm thick (its rim
+    20 um inside the chamber's wall, clear of it after the file's f32 rounding) with a boss of radius 8 mm and 10 mm long under its centre. Its top
+    face is z = 12 mm, the boss's end z = 0: placed with translate_m = [0, 0, 0.028] its top
+    lies in the Table 1 cover's plane (H = 40 mm) and its underside, the peened face, 2 mm
+    below. A surface of revolution: 256 segments around."""
+    boss, length, disc, thick = 8.0, 10.0, 34.98, 2.0
+    profile = [(0.0, 0.0)] + [(r, 0.0) for r in (2.0, 4.0, 6.0)] + [(boss, z) for z in (0.0, 2.5, 5.0, 7.5)]
+    profile += [(boss + 3.0 * k, length) for k in range(0, 9)] + [(disc, length), (disc, length + thick)]
+    profile += [(r, length + thick) for r in (30.0, 24.0, 18.0, 12.0, 6.0)] + [(0.0, length + thick)]
+    return revolve(profile, 256)
+
+
 if __name__ == "__main__":
     tris = pin()
     write_stl(HERE / "pin.stl", tris, "sonopeen pin with shoulder fillet, mm (data/meshes/generate.py)")
@@ -122,3 +138,6 @@ if __name__ == "__main__":
     tris = cylinder()
     write_stl(HERE / "cylinder.stl", tris, "sonopeen: the paper's chamber, R 35 mm H 40 mm, mm (data/meshes/generate.py)")
     print(f"cylinder.stl: {len(tris)} triangles")
+    tris = flange()
+    write_stl(HERE / "flange.stl", tris, "sonopeen flange replacing the cover, mm (data/meshes/generate.py)")
+    print(f"flange.stl: {len(tris)} triangles")

@@ -297,3 +297,27 @@ fn ten_million_collisions_among_random_meshes_never_cross_a_face() {
     let e1 = sim.kinetic_energy() + sim.potential_energy();
     assert!(((e1 - e0) / e0).abs() < 1e-8, "energy drifted by {:e}", (e1 - e0) / e0);
 }
+
+#[test]
+fn a_part_that_replaces_the_cover_closes_the_chamber() {
+    // The flange preset: the cover is gone; the shot stays under the flange (its underside
+    // at z = 38 mm), peening it, and never reaches where the cover was.
+    let cfg = sonopeen_config::load(sonopeen_config::Source::Preset("table1-n1000-flange"), &["shot.count=400".to_string()]).unwrap();
+    assert!(cfg.parts[0].closes_top);
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let top = 0.038 - RHO;
+    for k in 1..=20 {
+        sim.run_until(0.1 * k as f64, &mut ()).unwrap();
+        let highest = sim.states().iter().map(|s| s.r[2]).fold(f64::NEG_INFINITY, f64::max);
+        assert!(highest <= top + 1e-12, "a centre at z = {highest} m, above the flange's underside less σ/2");
+    }
+    let c = sim.counters();
+    assert_eq!(c.of(EventKind::Cover), 0);
+    assert!(c.part_collisions > 1000, "{} impacts on the flange", c.part_collisions);
+    assert!(c.max_overlap_sigma < 1e-9, "{}", c.max_overlap_sigma);
+    // The pin cannot replace the cover: the shot would fly past it.
+    let mut pin = sonopeen_config::load(sonopeen_config::Source::Preset("table1-n1000-pin"), &[]).unwrap();
+    pin.parts[0].closes_top = true;
+    let e = Simulation::new(&pin).err().unwrap();
+    assert!(e.field == "parts[0].closes_top" && e.to_string().contains("must close the chamber at the top"), "{e}");
+}

@@ -963,6 +963,52 @@ impl Config {
                     ));
                 }
             }
+            if part.closes_top {
+                if self.parts[..k].iter().any(|p| p.closes_top) {
+                    return Err(err(&format!("{field}.closes_top"), part.name.as_str(), "only one part can replace the cover"));
+                }
+                self.validate_closure(k, cavity)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A part that replaces the cover must close the chamber at the top: every vertical line
+    /// through the cross-section at least σ from the side walls meets it (checked on a
+    /// square raster of σ/4, finer than any gap a sphere could pass), so that no sphere can
+    /// fly past it to where the cover was.
+    fn validate_closure(&self, k: usize, cavity: Option<&TriMesh>) -> Result<(), ConfigError> {
+        use sonopeen_geometry::columns::ColumnIndex;
+        let sigma = self.shot.diameter_m;
+        let part = &self.parts[k];
+        let index = ColumnIndex::new(&part.placed, sigma);
+        let (radius, height) = (self.domain.outer_radius_m(), self.domain.height_m());
+        let walls = cavity.map(|c| (c, ColumnIndex::new(c, sigma), crate::boundary::classify(c)));
+        let step = 0.25 * sigma;
+        let n = (radius / step).ceil() as i64;
+        for j in -n..=n {
+            for i in -n..=n {
+                let (x, y) = (i as f64 * step, j as f64 * step);
+                let inside = match &walls {
+                    None => x.hypot(y) <= radius - sigma,
+                    Some((c, idx, classes)) => {
+                        let p = [x, y, height - sigma];
+                        idx.contains(p) && idx.clear(p, sigma, |t| classes[t] == crate::boundary::Class::SideWall) && c.triangles.len() > 0
+                    }
+                };
+                if inside && !index.covers(x, y) {
+                    return Err(err(
+                        &format!("parts[{k}].closes_top"),
+                        part.name.as_str(),
+                        format!(
+                            "a part that replaces the cover must close the chamber at the top, but no part of it lies above ({}, {}) m: \
+                             shot would fly past it (extend it to within σ = {sigma} m of the side wall)",
+                            shown(x),
+                            shown(y)
+                        ),
+                    ));
+                }
+            }
         }
         Ok(())
     }

@@ -97,6 +97,11 @@ fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
     if cfg.parts.is_empty() {
         return sites;
     }
+    // Under a part that replaces the cover, not above it.
+    if let Some(top) = cfg.parts.iter().find(|p| p.closes_top) {
+        let index = ColumnIndex::new(&top.placed, sigma);
+        sites.retain(|&p| index.covers_above(p));
+    }
     let jitter = 0.5 * (SPACING - 1.0) * sigma;
     let margin = 0.5 * sigma + jitter * 3f64.sqrt() + 1e-9 * sigma;
     for part in &cfg.parts {

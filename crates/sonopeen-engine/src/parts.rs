@@ -51,6 +51,12 @@ pub struct Part {
     pub translate_m: [f64; 3],
     /// Its restitution law.
     pub restitution: Surface,
+    /// The part replaces the cover as the peened sample: the chamber's own cover (the
+    /// cylinder's plane, or a prism's or mesh chamber's top) is removed, and the part's
+    /// surface closes the chamber at the top. It must then cover the chamber's cross-section,
+    /// so that no sphere can pass it (see [`crate::config::Config::validate`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub closes_top: bool,
     /// The triangles as placed: metres, chamber frame (z up from the sonotrode's mean
     /// surface).
     #[serde(skip)]
@@ -93,6 +99,7 @@ impl Part {
             rotate_deg: [0.0; 3],
             translate_m: [0.0; 3],
             restitution,
+            closes_top: false,
             placed: Arc::new(placed),
         }
     }
@@ -200,10 +207,10 @@ pub(crate) struct Features {
 
 impl Features {
     /// The features of `parts` and of the chamber's `cavity` (a prism's or mesh chamber's,
-    /// less its floor), listed in the cells of `grid` within `radius` of them. Only the
+    /// less its floor, and less its cover if a part replaces it), listed in the cells of `grid` within `radius` of them. Only the
     /// features a sphere can touch are kept: every face, and the edges and vertices that
     /// stand out into the gas (see [`FLAT_EDGE`]).
-    pub fn new(parts: &[Part], cavity: Option<&Arc<TriMesh>>, grid: &Grid, radius: f64) -> Features {
+    pub fn new(parts: &[Part], cavity: Option<&Arc<TriMesh>>, cover_replaced: bool, grid: &Grid, radius: f64) -> Features {
         let mut features = Vec::new();
         let meshes = parts.iter().enumerate().map(|(p, part)| (p as u32, &part.placed)).chain(cavity.map(|c| (CHAMBER, c)));
         for (p, mesh) in meshes {
@@ -212,7 +219,8 @@ impl Features {
             let kind_of = |k: usize| match classes.get(k) {
                 None => Some(EventKind::Part),
                 Some(Class::SideWall) => Some(EventKind::SideWall),
-                Some(Class::Cover) => Some(EventKind::Cover),
+                // A part that replaces the cover removes the cavity's.
+                Some(Class::Cover) => (!cover_replaced).then_some(EventKind::Cover),
                 Some(Class::Floor) => None,
             };
             let make = |shape: Shape, triangle: usize, kind: EventKind| {

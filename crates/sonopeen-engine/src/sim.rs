@@ -309,7 +309,9 @@ impl Simulation {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], sigma, false, n);
-                (Walls::Chamber { rw2: rw * rw, cover_z: z_hi }, grid)
+                // A part that replaces the cover closes the chamber instead of its plane.
+                let cover_z = if config.parts.iter().any(|p| p.closes_top) { f64::INFINITY } else { z_hi };
+                (Walls::Chamber { rw2: rw * rw, cover_z }, grid)
             }
             Domain::Prism { .. } | Domain::Mesh(_) => {
                 // The grid spans the box the centres can reach: the cavity's, less σ/2.
@@ -371,7 +373,8 @@ impl Simulation {
         };
         let cavity = config.domain.cavity();
         if !config.parts.is_empty() || cavity.is_some() {
-            sim.features = Features::new(&config.parts, cavity.as_ref(), &sim.grid, sim.half_sigma);
+            let cover_replaced = config.parts.iter().any(|p| p.closes_top);
+            sim.features = Features::new(&config.parts, cavity.as_ref(), cover_replaced, &sim.grid, sim.half_sigma);
         }
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
@@ -757,9 +760,9 @@ impl Simulation {
             -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
             -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
         ) };
-        // Cover, eq (3): gap (H − σ/2) − z(τ).
+        // Cover, eq (3): gap (H − σ/2) − z(τ) (none where a part replaces it).
         let g = self.g_of(i);
-        let cover = first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g);
+        let cover = if cover_z.is_finite() { first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g) } else { f64::INFINITY };
         if p.t + cover < p.t + side {
             (p.t + cover, COVER)
         } else {

@@ -92,6 +92,34 @@ impl<'a> ColumnIndex<'a> {
         crossings % 2 == 1
     }
 
+    /// Whether some triangle's shadow on the xy plane holds (x, y): a vertical line there
+    /// meets the mesh.
+    pub fn covers(&self, x: f64, y: f64) -> bool {
+        self.covers_above([x, y, f64::NEG_INFINITY])
+    }
+
+    /// Whether the upward vertical ray from p meets the mesh: some triangle's shadow holds
+    /// (x, y) with the triangle above p there (its highest vertex, for a vertical one).
+    pub fn covers_above(&self, p: Vec3) -> bool {
+        let (x, y) = (p[0], p[1]);
+        let (lo, hi) = self.bounds;
+        if x < lo[0] || x > hi[0] || y < lo[1] || y > hi[1] || hi[2] < p[2] {
+            return false;
+        }
+        let c = self.column_of(x, y);
+        self.buckets[c[1] * self.n[0] + c[0]].iter().any(|&k| {
+            let [a, b, c] = self.mesh.triangle(k as usize).vertices();
+            let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
+            let w = [edge(b, c), edge(c, a), edge(a, b)];
+            if !(w.iter().all(|&s| s >= 0.0) || w.iter().all(|&s| s <= 0.0)) {
+                return false;
+            }
+            let total = w[0] + w[1] + w[2];
+            let z = if total == 0.0 { a[2].max(b[2]).max(c[2]) } else { (w[0] * a[2] + w[1] * b[2] + w[2] * c[2]) / total };
+            z > p[2]
+        })
+    }
+
     /// Whether p lies further than `margin` from every triangle k for which `counts(k)`.
     pub fn clear(&self, p: Vec3, margin: f64, counts: impl Fn(usize) -> bool) -> bool {
         let (a, b) = (self.column_of(p[0] - margin, p[1] - margin), self.column_of(p[0] + margin, p[1] + margin));
