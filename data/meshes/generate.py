@@ -16,6 +16,9 @@ pin.stl -- a cylindrical pin with a shoulder fillet, the test part of issue 11: 
 flange.stl -- a flanged sample (a 34.98 mm disc with an 8 mm boss) that replaces the Table 1 cover
     (see flange() below).
 
+tray.stl, ramp.stl -- a level tray with a rim and a tilted ramp, on which shot settles and is held
+    (see tray_and_ramp() below).
+
 cylinder.stl -- the paper's chamber (R = 35 mm, H = 40 mm) as a closed mesh of its cavity, for
     validating mesh chambers against the analytic cylinder (see cylinder() below).
 """
@@ -131,6 +134,29 @@ def flange():
     return revolve(profile, 256)
 
 
+def tray_and_ramp():
+    """Two open parts for shot to settle on, the cases of static faces that hold spheres: a tray
+    (a level 20 mm square face at z = 15 mm, normals up, cut into 8 triangles, with a rim of four
+    vertical walls 4 mm high) and a ramp (a 24 mm square tilted by 12 degrees about x, centred
+    at (20, 0, 20) mm). In millimetres."""
+    z = 15.0
+    at = lambda i, j: (-10.0 + 10.0 * i, -10.0 + 10.0 * j, z)
+    tray = []
+    for i in range(2):
+        for j in range(2):
+            tray += [(at(i, j), at(i + 1, j), at(i + 1, j + 1)), (at(i, j), at(i + 1, j + 1), at(i, j + 1))]
+    corners = [(-10.0, -10.0), (10.0, -10.0), (10.0, 10.0), (-10.0, 10.0)]
+    for k in range(4):
+        (ax, ay), (bx, by) = corners[k], corners[(k + 1) % 4]
+        p, q, r, t = (ax, ay, z), (bx, by, z), (bx, by, z + 4.0), (ax, ay, z + 4.0)
+        tray += [(p, q, r), (p, r, t)]
+    s, c = math.sin(math.radians(12.0)), math.cos(math.radians(12.0))
+    w = lambda x, y: (20.0 + x, y * c, 20.0 + y * s)
+    h = 12.0
+    ramp = [(w(-h, -h), w(h, -h), w(h, h)), (w(-h, -h), w(h, h), w(-h, h))]
+    return tray, ramp
+
+
 if __name__ == "__main__":
     tris = pin()
     write_stl(HERE / "pin.stl", tris, "sonopeen pin with shoulder fillet, mm (data/meshes/generate.py)")
@@ -141,3 +167,7 @@ if __name__ == "__main__":
     tris = flange()
     write_stl(HERE / "flange.stl", tris, "sonopeen flange replacing the cover, mm (data/meshes/generate.py)")
     print(f"flange.stl: {len(tris)} triangles")
+    tray, ramp = tray_and_ramp()
+    write_stl(HERE / "tray.stl", tray, "sonopeen tray with a rim, mm (data/meshes/generate.py)")
+    write_stl(HERE / "ramp.stl", ramp, "sonopeen ramp tilted by 12 degrees, mm (data/meshes/generate.py)")
+    print(f"tray.stl: {len(tray)} triangles, ramp.stl: {len(ramp)} triangles")

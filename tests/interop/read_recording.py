@@ -57,21 +57,48 @@ def closest_point(p, a, b, c):
     return a + ab * (vb * denom) + ac * (vc * denom)
 
 
-class Replay:
-    """Follows every sphere from the first keyframe by the flights of FORMAT.md (free, or round
-    the side wall's circle while sliding), as a reader without sonopeen would."""
+def hold_normal(triangle, gas_side, sigma):
+    """The unit normal into the gas of a face that holds spheres (FORMAT.md): z exactly for a
+    level face, else the triangle's normal times gas_side."""
+    a, b, c = triangle
+    if max(a[2], b[2], c[2]) - min(a[2], b[2], c[2]) <= 1e-10 * sigma:
+        return np.array([0.0, 0.0, 1.0])
+    n = np.cross(b - a, c - a)
+    return gas_side * n / np.linalg.norm(n)
 
-    def __init__(self, spheres, g, rw, half_sigma):
+
+class Replay:
+    """Follows every sphere from the first keyframe by the flights of FORMAT.md (free, round
+    the side wall's circle while sliding, or in the plane of the floor or face that holds it),
+    as a reader without sonopeen would. `triangles(part, j)` gives a support's triangle."""
+
+    def __init__(self, spheres, g, rw, half_sigma, triangles=None):
         self.r = spheres["r"].copy()
         self.v = spheres["v"].copy()
         self.t = spheres["t"].copy()
         self.sliding = (spheres["flags"] & 1) != 0
         self.held = (spheres["flags"] & 2) != 0
         self.g, self.rw, self.half_sigma = g, rw, half_sigma
+        self.triangles = triangles
+        # The normal of each held sphere's support (None: the floor or not held).
+        self.m = [None] * len(spheres)
+        for k, f in enumerate(spheres["flags"]):
+            f = int(f)
+            if f & 4:
+                part = (f >> 8) & 0xFF
+                self.m[k] = self.support_normal(-1 if part == 255 else part, f >> 32)
+
+    def support_normal(self, part, j):
+        return hold_normal(self.triangles(part, j), -1.0 if part < 0 else 1.0, 2 * self.half_sigma)
 
     def at(self, i, t):
         dt = t - self.t[i]
         r, v = self.r[i].copy(), self.v[i].copy()
+        m = self.m[i]
+        if self.held[i] and m is not None and m[2] != 1.0:
+            gm = self.g * m[2]
+            a = np.array([gm * m[0], gm * m[1], -(self.g - gm * m[2])])
+            return r + (v + 0.5 * a * dt) * dt, v + a * dt
         g = 0.0 if self.held[i] else self.g
         z = r[2] + (v[2] - 0.5 * g * dt) * dt
         vz = v[2] - g * dt
@@ -82,32 +109,39 @@ class Replay:
                     np.array([-omega * self.rw * np.sin(phi), omega * self.rw * np.cos(phi), vz]))
         return np.array([r[0] + v[0] * dt, r[1] + v[1] * dt, z]), np.array([v[0], v[1], vz])
 
-    def apply(self, e, triangle=None):
-        """Replays event e; `triangle` is the (a, b, c) it names, for an impact on one. A sphere
-        held after an event moves horizontally (v_z = 0); where it is captured it is placed on
-        its support: the floor (z = σ/2), or σ/2 above the contact point on a face."""
+    def apply(self, e, triangle=None, part=None):
+        """Replays event e; `triangle` is the (a, b, c) it names, for an impact on one, of
+        `part` (−1: the chamber's cavity). A sphere held after an event moves in its support's
+        plane; where it is captured it is placed on its support: the floor (z = σ/2), or σ/2
+        above the contact point along the face's normal; after a pair, its support takes the
+        part of its velocity along that normal."""
         t, i, j, kind, flags = float(e["time_s"]), int(e["i"]), int(e["j"]), int(e["kind"]), int(e["flags"])
         ri, vi = self.at(i, t)
+        mi = self.m[i] if (flags & 16) else None
         if kind == 0:
             rj, vj = self.at(j, t)
             vj = vj - e["v"]
+            mj = self.m[j] if (flags & 32) else None
             if flags & 32:
-                vj[2] = 0.0
-                if not self.held[j]:
-                    rj[2] = self.half_sigma
+                n = mj if mj is not None else np.array([0.0, 0.0, 1.0])
+                vj = vj - (vj @ n) * n
             self.r[j], self.v[j], self.t[j], self.sliding[j], self.held[j] = rj, vj, t, (flags & 8) != 0, (flags & 32) != 0
+            self.m[j] = mj
             vi = vi + e["v"]
+            if flags & 16:
+                n = mi if mi is not None else np.array([0.0, 0.0, 1.0])
+                vi = vi - (vi @ n) * n
         else:
             vi = e["v"].copy()
-        if flags & 16:
-            vi[2] = 0.0
-            if not self.held[i]:
-                if triangle is not None:
-                    q = closest_point(ri, *triangle)
-                    ri[2] = ri[2] + (q[2] - ri[2]) + self.half_sigma
-                else:
-                    ri[2] = self.half_sigma
+        if flags & 16 and not self.held[i]:
+            if triangle is not None:
+                q = closest_point(ri, *triangle)
+                mi = hold_normal(triangle, -1.0 if part < 0 else 1.0, 2 * self.half_sigma)
+                ri = q + self.half_sigma * mi
+            else:
+                ri[2] = self.half_sigma
         self.r[i], self.v[i], self.t[i], self.sliding[i], self.held[i] = ri, vi, t, (flags & 4) != 0, (flags & 16) != 0
+        self.m[i] = mi
         return ri
 
 
@@ -136,6 +170,11 @@ def main(path, info_path):
         assert (cavity is not None) == (config["domain"]["kind"] in ("prism", "mesh")), config["domain"]
         meshes = [meshes[f"parts/{k}.mesh"] for k in range(len(parts))]
         wall_hits = 0
+
+        def triangle_of(part, j):
+            """Triangle j of part `part`'s mesh, or of the cavity's (part −1)."""
+            vertices, triangles = cavity if part < 0 else meshes[part]
+            return vertices[triangles[j]]
         for schema, channel, message in reader.iter_messages():
             data = message.data
             if channel.topic == "/collisions":
@@ -144,14 +183,14 @@ def main(path, info_path):
                 block = np.frombuffer(data[8:], dtype=COLLISION)
                 assert len(block) == count
                 if replay is None:
-                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma)
+                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma, triangle_of)
                 for e in block:
                     on_triangle = e["kind"] >= 4 or (e["kind"] in (1, 2) and e["j"] != 0xFFFFFFFF)
-                    triangle = None
+                    triangle, part = None, None
                     if on_triangle:
-                        vertices, triangles = meshes[e["kind"] - 4] if e["kind"] >= 4 else cavity
-                        triangle = vertices[triangles[e["j"]]]
-                    r = replay.apply(e, triangle)
+                        part = int(e["kind"]) - 4 if e["kind"] >= 4 else -1
+                        triangle = triangle_of(part, int(e["j"]))
+                    r = replay.apply(e, triangle, part)
                     if on_triangle and (e["flags"] & 2) == 0:
                         a, b, c = triangle
                         gap = np.linalg.norm(r - closest_point(r, a, b, c)) - 0.5 * sigma
@@ -202,20 +241,18 @@ def main(path, info_path):
     assert t_key == info["last_keyframe_s"]
     assert list(counters["collisions"]) == list(by_kind), (counters["collisions"], by_kind)
     # Kinetic energy from the keyframe's lazy states, flown to the keyframe's time, against
-    # the statistics message written at the same instant. Horizontal speeds are constant in
-    # flight, free or sliding on the wall (flags bit 0); only v_z changes.
+    # the statistics message written at the same instant: each sphere flown from its lazy
+    # state (free, sliding, or held by the floor or a face, keyframe flags bits 0-2).
     (t_stats, ke_j, pe_j), _ = last_stats[0], last_stats[1]
     assert t_stats == t_key
     mass = config["shot"]["density_kg_m3"] * np.pi * sigma**3 / 6
-    dt = t_key - spheres["t"]
-    # Spheres held by the floor or a face (flags bit 1) feel no gravity.
-    g_each = np.where((spheres["flags"] & 2) != 0, 0.0, g)
-    v = spheres["v"].copy()
-    v[:, 2] -= g_each * dt
-    z = spheres["r"][:, 2] + (spheres["v"][:, 2] - 0.5 * g_each * dt) * dt
+    fresh = Replay(spheres, g, replay.rw, replay.half_sigma, triangle_of)
+    now = [fresh.at(k, t_key) for k in range(n)]
+    v = np.array([s[1] for s in now])
+    z = np.array([s[0][2] for s in now])
     # The replay, run from the first keyframe through every event, lands on the last
     # keyframe's states.
-    worst_position = max(np.abs(replay.at(k, t_key)[0] - Replay(spheres, g, replay.rw, replay.half_sigma).at(k, t_key)[0]).max() for k in range(n))
+    worst_position = max(np.abs(replay.at(k, t_key)[0] - now[k][0]).max() for k in range(n))
     assert worst_position < 1e-9 * sigma, worst_position
     ke = 0.5 * mass * (v**2).sum()
     pe = mass * g * z.sum()

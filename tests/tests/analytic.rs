@@ -13,7 +13,7 @@ fn with_spheres(cfg: &Config, spheres: &[([f64; 3], [f64; 3])]) -> Simulation {
     cfg.shot.count = spheres.len() as u32;
     let states: Vec<LazyState> = spheres
         .iter()
-        .map(|&(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false })
+        .map(|&(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false, support: None })
         .collect();
     Simulation::from_states(&cfg, 0.0, &states).unwrap()
 }
@@ -230,8 +230,8 @@ fn sliding_spheres_meet_where_the_circle_says_and_are_knocked_off_the_wall() {
     let at = |phi: f64, z: f64| [rw * phi.cos(), rw * phi.sin(), z];
     let tangent = |phi: f64, v: f64| [-v * phi.sin(), v * phi.cos(), 0.0];
     let states = vec![
-        LazyState { r: at(0.0, 0.02), v: tangent(0.0, 0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false },
-        LazyState { r: at(1.0, 0.02), v: tangent(1.0, -0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false },
+        LazyState { r: at(0.0, 0.02), v: tangent(0.0, 0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false, support: None },
+        LazyState { r: at(1.0, 0.02), v: tangent(1.0, -0.4), t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false, support: None },
     ];
     let mut sim = Simulation::from_states(&cfg, 0.0, &states).unwrap();
     let mut events: Vec<Collision> = Vec::new();

@@ -15,7 +15,7 @@ const G: f64 = 9.81;
 const HALF: f64 = 0.0015;
 
 fn state(r: [f64; 3], v: [f64; 3], resting: bool) -> LazyState {
-    LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting }
+    LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting, support: None }
 }
 
 /// The elastic chamber with an inelastic static floor and the TC model on.
@@ -225,4 +225,86 @@ fn a_bed_in_a_tray_settles_and_costs_few_events() {
     assert!(held == sim.len() && on_tray >= 5, "{held} held, {on_tray} in the tray");
     assert!(in_tray < 1000, "{in_tray} events in the tray in a simulated second");
     assert!(sim.max_overlap_now() < 1e-9 && c.max_overlap_sigma < 1e-9, "overlap {} σ", c.max_overlap_sigma);
+}
+
+#[test]
+fn a_sphere_settles_on_a_slope_and_slides_down_it() {
+    // A 20 mm square plate tilted by θ = 20° about x (rising to +y), 15 mm up, c = 0.5 and
+    // c_T = 1: a sphere dropped on it bounces down the slope (its normal speed falls by c at
+    // each landing, its speed along the slope grows by g sin θ a second, untouched by the
+    // impacts) until the face holds it: σ/2 above its plane, moving in it with the
+    // acceleration g sin θ down the slope. It leaves 10⁻⁴ σ past the low edge.
+    let th = 20f64.to_radians();
+    let (s, c) = th.sin_cos();
+    let mut cfg = chamber(1, 0.035, 0.04, G);
+    cfg.collapse.tc_s = 1e-6;
+    cfg.parts = vec![Part::from_placed("slope", meshes::tilted_square([0.0, 0.0, LEDGE], 0.02, th), surface(0.5, 1.0))];
+    let m = [0.0, -s, c];
+    let down = [0.0, -c, -s];
+    let along = |v: [f64; 3]| v[0] * down[0] + v[1] * down[1] + v[2] * down[2];
+    let height = |r: [f64; 3]| r[1] * m[1] + (r[2] - LEDGE) * m[2];
+    // Dropped 1 mm onto local (x, y) = (9, 8) mm: on the triangle (−h, −h), (h, −h), (h, h),
+    // which it bounces and slides down without leaving.
+    let y0 = 0.008 * c;
+    let z_plane = LEDGE + 0.008 * s;
+    let start = state([0.009, y0, z_plane + HALF / c + 0.001], [0.0; 3], false);
+    let mut sim = Simulation::from_states(&cfg, 0.0, &[start]).unwrap();
+    let mut events: Vec<Collision> = Vec::new();
+    sim.run_until(1.0, &mut events).unwrap();
+    let on: Vec<&Collision> = events.iter().filter(|e| e.kind == EventKind::Part).collect();
+    let capture = on.iter().position(|e| e.resting[0]).expect("the slope holds the sphere");
+    let (first, held) = (on[0], on[capture]);
+    assert!(capture >= 5, "{capture} landings before the hold");
+    for w in on[..=capture].windows(2) {
+        // Landings: normal speed down by c (the TC model regularises none here).
+        let (a, b) = (w[0], w[1]);
+        let na = -(a.v_i_before[1] * m[1] + a.v_i_before[2] * m[2]);
+        let nb = -(b.v_i_before[1] * m[1] + b.v_i_before[2] * m[2]);
+        assert!((nb - 0.5 * na).abs() < 1e-9 * na + 1e-12, "{na} then {nb}");
+    }
+    let g_along = G * s;
+    let want = along(first.v_i_before) + g_along * (held.time - first.time);
+    assert!((along(held.after_i.v) - want).abs() < 1e-9, "speed along the slope {} vs {want}", along(held.after_i.v));
+    assert!((height(held.after_i.r) - HALF).abs() < 1e-15, "{} above the plane", height(held.after_i.r));
+    assert!((held.after_i.v[1] * m[1] + held.after_i.v[2] * m[2]).abs() < 1e-15);
+    let leave = on[capture + 1];
+    assert!(leave.grazing && !leave.resting[0], "{leave:?}");
+    assert_eq!(events.iter().filter(|e| e.time > held.time && e.time < leave.time).count(), 0);
+    assert!((height(leave.after_i.r) - HALF).abs() < 1e-14, "{} above the plane", height(leave.after_i.r));
+    let want = along(held.after_i.v) + g_along * (leave.time - held.time);
+    assert!((along(leave.after_i.v) - want).abs() < 1e-9, "{} vs {want}", along(leave.after_i.v));
+    // The centre's projection 10⁻⁴ σ past the low edge (local y = −10 mm).
+    let local_y = leave.after_i.r[1] * c + (leave.after_i.r[2] - LEDGE) * s;
+    assert!((local_y - (-0.01 - 1e-4 * 2.0 * HALF)).abs() < 1e-12, "local y {local_y}");
+}
+
+#[test]
+fn shot_on_a_slope_slides_off_it_without_chattering() {
+    // 100 spheres dropped on a 50 mm square plate tilted by 15°, the floor below static and
+    // inelastic: each that lands on the slope bounces a few times, is held, slides down and
+    // leaves over its lower edge (hopping round it, elastic below the creep speed), and the
+    // floor holds them all. Nothing chatters: a bounded number of impacts on the slope.
+    let mut cfg = chamber(100, 0.035, 0.04, G);
+    cfg.collapse.tc_s = 1e-6;
+    cfg.restitution.sonotrode = surface(0.5, 1.0);
+    cfg.restitution.pair = surface(0.5, 5.0 / 7.0);
+    cfg.initial.rms_speed_m_s = 0.05;
+    cfg.parts = vec![Part::from_placed("slope", meshes::tilted_square([0.0, 0.0, 0.012], 0.05, 15f64.to_radians()), surface(0.5, 5.0 / 7.0))];
+    let mut sim = Simulation::new(&cfg).unwrap();
+    sim.run_until(3.0, &mut ()).unwrap();
+    let on_slope = sim.counters().part_collisions;
+    sim.run_until(4.0, &mut ()).unwrap();
+    let c = sim.counters();
+    let held = (0..sim.len()).filter(|&i| sim.is_resting(i)).count();
+    println!(
+        "slope: {} events in 4 s, {} on the slope ({} captures, {} regularised); {held} of 100 held at the end",
+        c.total(),
+        c.part_collisions,
+        c.captures,
+        c.regularised
+    );
+    assert!(c.part_collisions > 100 && c.part_collisions < 2_000 * 100, "{} impacts on the slope", c.part_collisions);
+    assert_eq!(c.part_collisions, on_slope, "impacts on the slope after 3 s");
+    assert_eq!(held, 100);
+    assert!(c.max_overlap_sigma < 1e-9, "{}", c.max_overlap_sigma);
 }

@@ -25,7 +25,7 @@ fn part(name: &str, mesh: TriMesh) -> Part {
 fn first_part_impact(parts: Vec<Part>, r: [f64; 3]) -> Collision {
     let mut config = chamber(1, 0.035, 0.040, G);
     config.parts = parts;
-    let state = LazyState { r, v: [0.0; 3], t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false };
+    let state = LazyState { r, v: [0.0; 3], t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false, support: None };
     let mut sim = Simulation::from_states(&config, 0.0, &[state]).expect("valid");
     let mut events = Vec::new();
     sim.run_until(0.2, &mut events).unwrap();
@@ -168,7 +168,7 @@ fn a_sphere_sliding_on_the_side_wall_runs_into_a_lug() {
     let omega = speed / rw;
     let r = [rw * phi0.cos(), rw * phi0.sin(), 0.02];
     let v = [-speed * phi0.sin(), speed * phi0.cos(), 0.0];
-    let state = LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false };
+    let state = LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: true, resting: false, support: None };
     let mut sim = Simulation::from_states(&config, 0.0, &[state]).unwrap();
     assert!(sim.is_sliding(0));
     let mut events = Vec::new();

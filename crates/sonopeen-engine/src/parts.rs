@@ -15,7 +15,8 @@ use crate::config::Surface;
 use crate::event::EventKind;
 use sonopeen_geometry::sphere_triangle::{face_time_of_impact_with, point_time_of_impact, segment_time_of_impact, Triangle};
 use sonopeen_geometry::distance::{point_segment, segment_segment};
-use sonopeen_geometry::vector::{dot, norm, sub, Vec3};
+use sonopeen_geometry::roots::first_entry;
+use sonopeen_geometry::vector::{cross, dot, norm, sub, Vec3};
 use sonopeen_geometry::{Parabola, TriMesh};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -167,10 +168,39 @@ pub const NO_FACE: u32 = u32::MAX;
 /// released, in diameters (see [`Features::exit_time`]).
 pub const RELEASE_BEYOND_SIGMA: f64 = 1e-4;
 
-/// A face *holds* spheres (see [`crate::sim`]) when it faces up into the gas and its three
-/// vertices lie within this many diameters of one height: a sphere held on it moves
-/// horizontally, and stays within this of the face's plane.
+/// A face *holds* spheres (see [`crate::sim`]) when it faces up into the gas; it is
+/// **level** when its three vertices lie within this many diameters of one height: a sphere
+/// held on it then moves horizontally (its normal taken as ẑ exactly), and stays within this
+/// of the face's plane.
 pub const HOLD_FLATNESS_SIGMA: f64 = 1e-10;
+
+/// The unit normal, into the gas, of a triangle that holds spheres (None if it faces down or
+/// sideways): ẑ exactly for a level face, n̂ = (b − a) × (c − a) / |…| times `gas_side`
+/// (+1 for a part, whose gas is outside; −1 for a chamber's cavity) otherwise. The engine and
+/// a replay compute it the same way, so that a held sphere's plane and acceleration agree to
+/// the bit.
+pub fn hold_normal(tri: &Triangle, gas_side: f64, sigma: f64) -> Option<Vec3> {
+    let n2 = tri.scaled_normal();
+    if !(gas_side * n2[2] > 0.0) {
+        return None;
+    }
+    let [a, b, c] = tri.vertices();
+    if a[2].max(b[2]).max(c[2]) - a[2].min(b[2]).min(c[2]) <= HOLD_FLATNESS_SIGMA * sigma {
+        return Some([0.0, 0.0, 1.0]);
+    }
+    let n = tri.normal();
+    Some([gas_side * n[0], gas_side * n[1], gas_side * n[2]])
+}
+
+/// The acceleration of a sphere held on a face of unit normal m: gravity less its part along
+/// m, a = −g (ẑ − m_z m), which lies in the face's plane (zero on a level face).
+pub fn hold_acceleration(m: Vec3, g: f64) -> Vec3 {
+    if m == [0.0, 0.0, 1.0] {
+        return [0.0; 3];
+    }
+    let gm = g * m[2];
+    [gm * m[0], gm * m[1], -(g - gm * m[2])]
+}
 
 #[derive(Clone, Copy, Debug)]
 struct Feature {
@@ -178,8 +208,8 @@ struct Feature {
     /// For a face that holds spheres, the faces across its edges a → b, b → c, c → a (as
     /// feature indices; [`NO_FACE`] where none).
     across: [u32; 3],
-    /// Whether this face holds spheres.
-    holds: bool,
+    /// For a face that holds spheres, its unit normal into the gas ([`hold_normal`]).
+    holds: Option<Vec3>,
     /// What an impact on it is: [`EventKind::Part`] or, for the chamber's triangles, the
     /// side wall or the cover.
     kind: EventKind,
@@ -240,7 +270,7 @@ impl Features {
                         hi[a] = hi[a].max(q[a] + grow);
                     }
                 }
-                Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi, across: [NO_FACE; 3], holds: false }
+                Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi, across: [NO_FACE; 3], holds: None }
             };
             let first_face = features.len();
             let mut face_of = vec![NO_FACE; mesh.triangles.len()];
@@ -248,9 +278,7 @@ impl Features {
                 if let Some(kind) = kind_of(k) {
                     let tri = mesh.triangle(k);
                     face_of[k] = features.len() as u32;
-                    let [a, b, c] = tri.vertices();
-                    let flat = a[2].max(b[2]).max(c[2]) - a[2].min(b[2]).min(c[2]) <= HOLD_FLATNESS_SIGMA * 2.0 * radius;
-                    let holds = flat && gas_side * tri.scaled_normal()[2] > 0.0;
+                    let holds = hold_normal(&tri, gas_side, 2.0 * radius);
                     features.push(Feature { holds, ..make(Shape::Face(tri, tri.scaled_normal()), k, kind) });
                 }
             }
@@ -261,7 +289,7 @@ impl Features {
                 }
                 for (me, other) in [(around[0], around[1]), (around[1], around[0])] {
                     let f = face_of[me as usize];
-                    if f == NO_FACE || !features[f as usize].holds {
+                    if f == NO_FACE || features[f as usize].holds.is_none() {
                         continue;
                     }
                     let t = mesh.triangles[me as usize];
@@ -387,71 +415,91 @@ impl Features {
         matches!(self.features[f as usize].shape, Shape::Face(..))
     }
 
-    /// Whether feature f is a face that holds spheres (see [`HOLD_FLATNESS_SIGMA`]).
+    /// For a face that holds spheres, its unit normal into the gas ([`hold_normal`]).
     #[inline]
-    pub fn holds(&self, f: u32) -> bool {
+    pub fn hold_normal(&self, f: u32) -> Option<Vec3> {
         self.features[f as usize].holds
     }
 
-    /// For a sphere held on face f whose centre moves horizontally at height z + σ/2,
-    /// (x, y)(τ) = p + u τ from its time stamp: the first τ ≥ 0 at which the centre leaves
-    /// the face's shadow on the xy plane, and through which edge (0: a → b, 1: b → c, 2:
-    /// c → a). Each edge's signed area s(τ) = (b − a) × (p(τ) − a) = |b − a| × (distance
-    /// inside), linear in τ, has the sign of the opposite vertex's inside. Across an edge to a
-    /// face that goes on holding ([`Features::continues`]) the centre leaves where s = 0; over
-    /// an edge where the support ends, once it is [`RELEASE_BEYOND_SIGMA`] σ past it: a centre
-    /// released right above the edge would touch it with no normal speed while gravity pulls
-    /// it in, a contact at one instant that never resolves, where a hair past it the sphere
-    /// falls onto the edge and rolls off it in a few bounces.
-    pub fn exit_time(&self, f: u32, p: [f64; 2], u: [f64; 2], z: f64, sigma: f64) -> (f64, u32) {
+    /// For a sphere held on face f (its normal m, [`Features::hold_normal`]) whose centre
+    /// moves in the plane σ/2 above it, p(τ) = r + v τ + ½ a τ² from its time stamp: the first
+    /// τ ≥ 0 at which the centre leaves the face's prism (its shadow along m), and through
+    /// which edge (0: a → b, 1: b → c, 2: c → a). Each edge's s(τ) = ((b − a) × (p(τ) − a))·m
+    /// = |b − a| × (distance inside) is a quadratic in τ, of the sign of the opposite vertex
+    /// inside. Across an edge to a face that goes on holding ([`Features::continues`]) the
+    /// centre leaves where s = 0; over an edge where the support ends, once it is
+    /// [`RELEASE_BEYOND_SIGMA`] σ past it: a centre released right above the edge would touch
+    /// it with no normal speed while gravity pulls it in, a contact at one instant that never
+    /// resolves, where a hair past it the sphere falls onto the edge and rolls off it in a few
+    /// bounces.
+    pub fn exit_time(&self, f: u32, flight: &Parabola, sigma: f64) -> (f64, u32) {
         let Shape::Face(tri, _) = self.features[f as usize].shape else { return (f64::INFINITY, 0) };
+        let Some(m) = self.features[f as usize].holds else { return (f64::INFINITY, 0) };
         let v = tri.vertices();
         let mut best = (f64::INFINITY, 0);
         for k in 0..3 {
             let (a, b, c) = (v[k], v[(k + 1) % 3], v[(k + 2) % 3]);
-            let e = [b[0] - a[0], b[1] - a[1]];
-            let inside = e[0] * (c[1] - a[1]) - e[1] * (c[0] - a[0]);
-            let s0 = inside.signum() * (e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0]));
-            let s1 = inside.signum() * (e[0] * u[1] - e[1] * u[0]);
-            if s1 < 0.0 {
-                let beyond = if self.continues(f, k as u32, z, sigma).is_some() { 0.0 } else { RELEASE_BEYOND_SIGMA * sigma };
-                let tau = (-(s0 + beyond * e[0].hypot(e[1])) / s1).max(0.0);
-                if tau < best.0 {
-                    best = (tau, k as u32);
-                }
+            let e = sub(b, a);
+            let side = dot(cross(e, sub(c, a)), m).signum();
+            let s0 = side * dot(cross(e, sub(flight.r, a)), m);
+            let s1 = side * dot(cross(e, flight.v), m);
+            let s2 = side * 0.5 * dot(cross(e, flight.a), m);
+            let beyond = if self.continues(f, k as u32, sigma).is_some() { 0.0 } else { RELEASE_BEYOND_SIGMA * sigma };
+            let tau = first_entry(s0 + beyond * norm(e), s1, s2);
+            if tau < best.0 {
+                best = (tau, k as u32);
             }
         }
         best
     }
 
-    /// The face across edge k of holding face f, if it holds spheres at the same height
-    /// (within [`HOLD_FLATNESS_SIGMA`] of `z`, the plane a sphere held on f moves over).
-    pub fn continues(&self, f: u32, k: u32, z: f64, sigma: f64) -> Option<u32> {
-        let next = self.features[f as usize].across[k as usize];
-        if next == NO_FACE || !self.features[next as usize].holds {
+    /// The face across edge k of holding face f, if a sphere held on f goes on over it: it
+    /// holds spheres with the very same normal (to the bit: the held sphere's plane and
+    /// acceleration stay those it was captured with), and its far vertex lies within
+    /// [`HOLD_FLATNESS_SIGMA`] σ of f's plane.
+    pub fn continues(&self, f: u32, k: u32, sigma: f64) -> Option<u32> {
+        let here = &self.features[f as usize];
+        let next = here.across[k as usize];
+        if next == NO_FACE || here.holds.is_none() || self.features[next as usize].holds != here.holds {
             return None;
         }
-        let Shape::Face(tri, _) = self.features[next as usize].shape else { return None };
-        tri.vertices().iter().all(|v| (v[2] - z).abs() <= HOLD_FLATNESS_SIGMA * sigma).then_some(next)
+        let (Shape::Face(t0, _), Shape::Face(t1, _)) = (here.shape, self.features[next as usize].shape) else { return None };
+        let m = here.holds.expect("checked above");
+        t1.vertices().iter().all(|v| dot(sub(*v, t0.a), m).abs() <= HOLD_FLATNESS_SIGMA * sigma).then_some(next)
     }
 
-    /// The holding face listed in `cell` under a held centre p: whose plane lies σ/2 below
-    /// it (within [`HOLD_FLATNESS_SIGMA`]) and whose shadow holds its (x, y). For a resumed
-    /// run, whose keyframe says only that the sphere is held.
-    pub fn support_under(&self, p: Vec3, cell: usize, radius: f64) -> Option<u32> {
+    /// The face listed in `cell` with normal m ([`Features::hold_normal`]) under a centre p
+    /// held on it: whose plane lies σ/2 from p (within [`HOLD_FLATNESS_SIGMA`] σ) and whose
+    /// prism along m holds it. For a resumed run, whose keyframe names the face the sphere was
+    /// captured on but not the coplanar one it has since moved over.
+    pub fn support_under(&self, p: Vec3, m: Vec3, cell: usize, radius: f64) -> Option<u32> {
         self.in_cell(cell).iter().copied().find(|&f| {
-            let Shape::Face(tri, _) = self.features[f as usize].shape else { return false };
-            if !self.features[f as usize].holds || (tri.a[2] + radius - p[2]).abs() > HOLD_FLATNESS_SIGMA * 2.0 * radius {
-                return false;
-            }
-            // Inside the shadow (its boundary included): every signed area ≥ 0.
-            let v = tri.vertices();
-            (0..3).all(|k| {
-                let (a, b, c) = (v[k], v[(k + 1) % 3], v[(k + 2) % 3]);
-                let inside = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-                inside.signum() * ((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])) >= 0.0
-            })
+            let Shape::Face(tri, n2) = self.features[f as usize].shape else { return false };
+            self.features[f as usize].holds == Some(m)
+                && (dot(sub(p, tri.a), m) - radius).abs() <= HOLD_FLATNESS_SIGMA * 2.0 * radius
+                && tri.projects_inside(p, n2)
         })
+    }
+
+    /// Whether every point of feature f lies within `tol` of the plane through face
+    /// `face` with unit normal m: a sphere held on that plane only ever touches such a
+    /// feature tangentially, from above it.
+    pub fn in_plane(&self, f: u32, face: u32, m: Vec3, tol: f64) -> bool {
+        let Shape::Face(base, _) = self.features[face as usize].shape else { return false };
+        let near = |p: &Vec3| dot(sub(*p, base.a), m).abs() <= tol;
+        match &self.features[f as usize].shape {
+            Shape::Face(t, _) => t.vertices().iter().all(near),
+            Shape::Edge(a, b) => near(a) && near(b),
+            Shape::Vertex(v) => near(v),
+        }
+    }
+
+    /// The face feature of part `part`'s (or the chamber's) triangle, if it is one.
+    pub fn face_of(&self, part: u32, triangle: u32) -> Option<u32> {
+        self.features
+            .iter()
+            .position(|f| matches!(f.shape, Shape::Face(..)) && f.part == part && f.triangle == triangle)
+            .map(|k| k as u32)
     }
 
     /// The point of feature f's triangle closest to p.

@@ -59,6 +59,9 @@ const NO_PARTNER: u32 = u32::MAX;
 const RECHECK: u32 = u32::MAX - 4;
 /// Partner code of a part's feature; the slot's `partner_count` holds the feature's index.
 const PART: u32 = u32::MAX - 5;
+/// Faces whose unit normals agree to within this (1 − m·m′) are parallel for a sphere held
+/// on one of them: it is not tested against the others.
+const PARALLEL_FACES: f64 = 1e-9;
 /// Partner code of a held sphere's centre leaving its face's shadow; the slot's
 /// `partner_count` holds the edge.
 const SUPPORT_EXIT: u32 = u32::MAX - 6;
@@ -87,6 +90,10 @@ pub struct LazyState {
     /// v_z = 0, moving horizontally only.
     #[serde(default)]
     pub resting: bool,
+    /// For a sphere held on a face: the part (or [`crate::parts::CHAMBER`]) and the
+    /// triangle it was captured on, whose plane and slope it moves on.
+    #[serde(default)]
+    pub support: Option<[u32; 2]>,
 }
 
 /// Running totals, reset by [`Simulation::reset_counters`].
@@ -255,6 +262,9 @@ pub struct Simulation {
     faces_hold: bool,
     /// The holding face under each held sphere ([`NO_FACE`] on the floor, or when not held).
     support: Vec<u32>,
+    /// The face each held sphere was captured on (its plane and slope hold while it moves
+    /// over coplanar faces; [`NO_FACE`] on the floor, or when not held).
+    held_on: Vec<u32>,
     /// Radius of the circle the centres of sliding spheres run on, R − σ/2 (0 in a box).
     rw: f64,
     ucell: Vec<[i32; 3]>,
@@ -281,7 +291,7 @@ impl Simulation {
         let states: Vec<LazyState> = r
             .into_iter()
             .zip(v)
-            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false })
+            .map(|(r, v)| LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting: false, support: None })
             .collect();
         Ok(Self::build(config, 0.0, &states))
     }
@@ -355,6 +365,7 @@ impl Simulation {
             resting: vec![false; n],
             n_resting: 0,
             support: vec![NO_FACE; n],
+            held_on: vec![NO_FACE; n],
             floor_holds,
             faces_hold,
             rw,
@@ -379,19 +390,25 @@ impl Simulation {
         for (i, s) in states.iter().enumerate() {
             // The cell of where the sphere is now, not of its (older) time stamp.
             let slide = (s.sliding && rw > 0.0).then_some(rw);
-            // A held sphere (which moves horizontally) rests on the floor at z = σ/2, or on
-            // the holding face under it.
-            let mut held = s.resting && floor_holds && s.r[2] == sim.half_sigma;
-            let (r_now, _) = flight(s.r, s.v, if s.resting { 0.0 } else { sim.g }, time - s.t, slide);
+            // A held sphere rests on the floor at z = σ/2 (its keyframe names no face), or on
+            // the face it was captured on, moving in its plane; now perhaps over a coplanar
+            // neighbour of it.
+            let captured = s.support.filter(|_| s.resting && faces_hold).and_then(|[part, tri]| sim.features.face_of(part, tri));
+            let held = s.resting && (captured.is_some() || (floor_holds && s.r[2] == sim.half_sigma));
+            let acc = match captured.and_then(|f| sim.features.hold_normal(f)) {
+                Some(m) => crate::parts::hold_acceleration(m, sim.g),
+                None if held => [0.0; 3],
+                None => [0.0, 0.0, -sim.g],
+            };
+            let (r_now, _) = if slide.is_some() { flight(s.r, s.v, -acc[2], time - s.t, slide) } else { Parabola { r: s.r, v: s.v, a: acc }.at(time - s.t) };
             let c = sim.grid.coords_of(r_now);
             let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
-            if s.resting && !held && faces_hold && !sim.features.is_empty() {
-                if let Some(f) = sim.features.support_under(r_now, cell as usize, sim.half_sigma) {
-                    sim.support[i] = f;
-                    held = true;
-                }
-            }
             sim.set_resting(i, held);
+            if let Some(f) = captured {
+                let m = sim.features.hold_normal(f).expect("a captured face holds");
+                sim.held_on[i] = f;
+                sim.support[i] = sim.features.support_under(r_now, m, cell as usize, sim.half_sigma).unwrap_or(f);
+            }
             sim.grid.insert(cell as usize, i as u32);
             sim.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
             sim.ucell.push(c);
@@ -467,7 +484,36 @@ impl Simulation {
     #[inline(always)]
     fn at(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
         let p = &self.p[i];
+        if self.sloped(i) {
+            return Parabola { r: p.r, v: p.v, a: self.acc_of(i) }.at(t - p.t);
+        }
         flight(p.r, p.v, self.g_of(i), t - p.t, self.slide(i))
+    }
+
+    /// Sphere i's acceleration: gravity when free; none on the floor or a level face; along
+    /// a sloping face that holds it, the part of gravity in its plane.
+    #[inline(always)]
+    fn acc_of(&self, i: usize) -> [f64; 3] {
+        if !self.resting[i] {
+            return [0.0, 0.0, -self.g];
+        }
+        match self.held_normal(i) {
+            Some(m) => crate::parts::hold_acceleration(m, self.g),
+            None => [0.0; 3],
+        }
+    }
+
+    /// The unit normal of the face holding sphere i (None on the floor or when free).
+    #[inline(always)]
+    fn held_normal(&self, i: usize) -> Option<[f64; 3]> {
+        let f = self.held_on[i];
+        if f == NO_FACE { None } else { self.features.hold_normal(f) }
+    }
+
+    /// Whether sphere i is held on a face that slopes (it then accelerates in its plane).
+    #[inline(always)]
+    fn sloped(&self, i: usize) -> bool {
+        self.held_on[i] != NO_FACE && self.held_normal(i).is_some_and(|m| m != [0.0, 0.0, 1.0])
     }
 
     /// The acceleration that bends sphere i's flight: g, or 0 while the floor holds it.
@@ -504,7 +550,14 @@ impl Simulation {
             .zip(&self.last)
             .zip(&self.sliding)
             .zip(&self.resting)
-            .map(|(((p, &last), &sliding), &resting)| LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding, resting })
+            .enumerate()
+            .map(|(i, (((p, &last), &sliding), &resting))| {
+                let support = (self.held_on[i] != NO_FACE).then(|| {
+                    let (_, part, triangle) = self.features.owner(self.held_on[i]);
+                    [part, triangle]
+                });
+                LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding, resting, support }
+            })
             .collect()
     }
 
@@ -685,7 +738,8 @@ impl Simulation {
         let h = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1]).sqrt();
         // With one sphere held by the floor, the relative vertical speed grows by g per
         // second: bounded over the window, and g joins the acceleration bound.
-        let dg = (self.g_of(i) - self.g_of(k)).abs();
+        let da = sub(self.acc_of(i), self.acc_of(k));
+        let dg = dot(da, da).sqrt();
         let span = if dg > 0.0 { t_end - tau } else { 0.0 };
         if !span.is_finite() {
             return None;
@@ -735,7 +789,7 @@ impl Simulation {
         if self.resting[i] {
             let f = self.support[i];
             if f != NO_FACE {
-                let (tau, edge) = self.features.exit_time(f, [p.r[0], p.r[1]], [p.v[0], p.v[1]], p.r[2] - self.half_sigma, 2.0 * self.half_sigma);
+                let (tau, edge) = self.features.exit_time(f, &Parabola { r: p.r, v: p.v, a: self.acc_of(i) }, 2.0 * self.half_sigma);
                 if p.t + tau < best.0 {
                     return (p.t + tau, SUPPORT_EXIT, edge);
                 }
@@ -755,14 +809,20 @@ impl Simulation {
         let p = &self.p[i];
         // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane. A sliding
         // sphere is on it already.
-        let side = if self.sliding[i] { f64::INFINITY } else { first_entry(
-            rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]),
-            -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]),
-            -(p.v[0] * p.v[0] + p.v[1] * p.v[1]),
-        ) };
+        let side = if self.sliding[i] {
+            f64::INFINITY
+        } else if self.sloped(i) {
+            // Held on a slope, it accelerates horizontally too: the gap is the quartic
+            // rw² − |ρ + u τ + ½ a τ²|².
+            let a = self.acc_of(i);
+            let f = sonopeen_geometry::sphere_triangle::point_gap([p.r[0], p.r[1], 0.0], [p.v[0], p.v[1], 0.0], [a[0], a[1], 0.0], rw2.sqrt());
+            sonopeen_geometry::roots::first_quartic_entry(&f.map(|c| -c), f64::INFINITY)
+        } else {
+            first_entry(rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]), -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]), -(p.v[0] * p.v[0] + p.v[1] * p.v[1]))
+        };
         // Cover, eq (3): gap (H − σ/2) − z(τ) (none where a part replaces it).
-        let g = self.g_of(i);
-        let cover = if cover_z.is_finite() { first_entry(cover_z - p.r[2], -p.v[2], 0.5 * g) } else { f64::INFINITY };
+        let az = self.acc_of(i)[2];
+        let cover = if cover_z.is_finite() { first_entry(cover_z - p.r[2], -p.v[2], -0.5 * az) } else { f64::INFINITY };
         if p.t + cover < p.t + side {
             (p.t + cover, COVER)
         } else {
@@ -805,7 +865,11 @@ impl Simulation {
             } else if !sliding_only {
                 // Two flying spheres fall together and two held ones not at all: their
                 // relative motion is straight. One of each: accelerated.
-                let t = if self.resting[i] != self.resting[k] { self.resting_pair_time(i, k) } else { self.pair_time(i, k, self.g_of(i)) };
+                let t = if self.resting[i] != self.resting[k] || self.sloped(i) || self.sloped(k) {
+                    self.resting_pair_time(i, k)
+                } else {
+                    self.pair_time(i, k, self.g_of(i))
+                };
                 if t < best.0 {
                     *best = (t, k as u32, self.p[k].count);
                 }
@@ -822,7 +886,7 @@ impl Simulation {
         let tr = self.p[i].t.max(self.p[k].t);
         let (ri, vi) = self.at(i, tr);
         let (rk, vk) = self.at(k, tr);
-        let a = [0.0, 0.0, self.g_of(i) - self.g_of(k)];
+        let a = sub(self.acc_of(k), self.acc_of(i));
         tr + sonopeen_geometry::sphere_sphere::time_of_impact(sub(rk, ri), sub(vk, vi), a, 2.0 * self.half_sigma, f64::INFINITY)
     }
 
@@ -885,7 +949,7 @@ impl Simulation {
                 let t = if sliding && a < 2 {
                     self.circle_exit(r, v, a, plane, dir)
                 } else {
-                    let acc = if a == 2 { -self.g_of(i) } else { 0.0 };
+                    let acc = self.acc_of(i)[a];
                     // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
                     if dir < 0 { first_entry(r[a] - lo, v[a], 0.5 * acc) } else { first_entry(hi - r[a], -v[a], -0.5 * acc) }
                 };
@@ -1078,9 +1142,27 @@ impl Simulation {
         // normal impulse P n then has the effective inverse mass (w_i + w_j)/m, w = 1 for a
         // free sphere and n_x² + n_y² for a held one, so that u_n′ = −c u_n:
         // P/m = (1 + c) u_n / (w_i + w_j), which is (1 + c) u_n / 2, eq (4), when both fly.
+        // A held sphere whose partner lies below its support's plane is pulled off it by the
+        // impulse (a support only pushes): it leaves first.
+        for (k, toward) in [(i, n), (j, [-n[0], -n[1], -n[2]])] {
+            if self.resting[k] && self.support[k] != NO_FACE && dot(toward, self.held_normal(k).unwrap_or([0.0, 0.0, 1.0])) < 0.0 {
+                self.set_resting(k, false);
+            }
+        }
         let held = [self.resting[i], self.resting[j]];
-        let w = |h: bool| if h { n[0] * n[0] + n[1] * n[1] } else { 1.0 };
-        let normal = if held[0] || held[1] { (1.0 + c) * un / (w(held[0]) + w(held[1])) } else { 0.5 * (1.0 + c) * un };
+        let normals = [self.held_normal(i).unwrap_or([0.0, 0.0, 1.0]), self.held_normal(j).unwrap_or([0.0, 0.0, 1.0])];
+        // w = 1 − (n̂·m)² for a sphere held on a support of normal m (n_x² + n_y² on the floor
+        // or a level face), 1 for a free one.
+        let w = |h: bool, m: [f64; 3]| {
+            if !h {
+                1.0
+            } else if m == [0.0, 0.0, 1.0] {
+                n[0] * n[0] + n[1] * n[1]
+            } else {
+                1.0 - dot(n, m) * dot(n, m)
+            }
+        };
+        let normal = if held[0] || held[1] { (1.0 + c) * un / (w(held[0], normals[0]) + w(held[1], normals[1])) } else { 0.5 * (1.0 + c) * un };
         for a in 0..3 {
             let ut = u[a] - un * n[a];
             dv[a] = -normal * n[a] - 0.5 * (1.0 - ct) * ut;
@@ -1089,9 +1171,9 @@ impl Simulation {
             self.p[i].v[a] += dv[a];
             self.p[j].v[a] -= dv[a];
         }
-        for (k, h) in [(i, held[0]), (j, held[1])] {
+        for (k, h, m) in [(i, held[0], normals[0]), (j, held[1], normals[1])] {
             if h {
-                self.p[k].v[2] = 0.0;
+                self.p[k].v = remove_along(self.p[k].v, m);
             }
         }
         // (r_i − r_j)·Δv_i = −d·Δv_i.
@@ -1114,6 +1196,7 @@ impl Simulation {
     fn set_resting(&mut self, i: usize, resting: bool) {
         if !resting {
             self.support[i] = NO_FACE;
+            self.held_on[i] = NO_FACE;
         }
         set_flag(&mut self.resting, &mut self.n_resting, i, resting);
     }
@@ -1128,12 +1211,44 @@ impl Simulation {
         self.floor_holds && vz >= 0.0 && 2.0 * vz < self.g * self.tc
     }
 
-    /// Whether a holding face (see [`crate::parts::HOLD_FLATNESS_SIGMA`]) captures a sphere
-    /// leaving it at vertical speed v_z ≥ 0 with restitution c: as the floor does
+    /// The creep speed, 10⁻² √(g σ) (1.7 mm/s for the paper's shot): impacts on edges and
+    /// vertices slower than it are elastic, with the TC model on. A face holds a sphere
+    /// settling on it; an edge cannot (the sphere would pivot round it, a motion that is not
+    /// a polynomial in time), so a sphere's hops on an edge are kept from dying out. The
+    /// energy this keeps, ½ m (10⁻² √(g σ))², is 5 × 10⁻⁵ of m g σ per hop.
+    fn creep_speed(&self) -> f64 {
+        1e-2 * (self.g * 2.0 * self.half_sigma).sqrt()
+    }
+
+    /// Whether a holding face (see [`crate::parts::hold_normal`]) captures a sphere leaving
+    /// it at normal speed v_n ≥ 0, the face's law giving c at this impact: as the floor does
     /// ([`Simulation::floor_captures`]), when its next landing would come within t_c; not if
     /// the face is perfectly elastic (nothing then collapses).
-    fn face_captures(&self, vz: f64, c: f64) -> bool {
-        self.faces_hold && c < 1.0 && vz >= 0.0 && 2.0 * vz < self.g * self.tc
+    fn face_captures(&self, vn: f64, c: f64, mz: f64) -> bool {
+        self.faces_hold && c < 1.0 && vn >= 0.0 && 2.0 * vn < self.g * mz * self.tc
+    }
+
+    /// A held sphere after an impulse left it with velocity v: pushed into its support, the
+    /// support takes the part along its normal (on the floor or a level face, v_z); pushed
+    /// off it, it leaves it.
+    fn support_reaction(&mut self, i: usize, mut v: [f64; 3]) -> [f64; 3] {
+        match self.held_normal(i) {
+            Some(m) if m != [0.0, 0.0, 1.0] => {
+                if dot(v, m) <= 0.0 {
+                    v = remove_along(v, m);
+                } else {
+                    self.set_resting(i, false);
+                }
+            }
+            _ => {
+                if v[2] <= 0.0 {
+                    v[2] = 0.0;
+                } else {
+                    self.set_resting(i, false);
+                }
+            }
+        }
+        v
     }
 
     /// Sphere i, held on face f, reaches edge k of its shadow at t: if the face across holds
@@ -1142,8 +1257,7 @@ impl Simulation {
     /// flies it under gravity again.
     fn leave_face<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, k: u32, sink: &mut S) {
         let f = self.support[i];
-        let z = self.p[i].r[2] - self.half_sigma;
-        if let Some(next) = self.features.continues(f, k, z, 2.0 * self.half_sigma) {
+        if let Some(next) = self.features.continues(f, k, 2.0 * self.half_sigma) {
             // Its lazy state is untouched: the flight does not change, only the face whose
             // edges end it.
             self.support[i] = next;
@@ -1223,6 +1337,9 @@ impl Simulation {
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
         let mut v = wall_rule(v0, n, vn, c, ct);
+        if self.sloped(i) {
+            v = self.support_reaction(i, v);
+        }
         if self.capturable(v, n, i) {
             let vr = dot(v, n);
             v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
@@ -1282,6 +1399,9 @@ impl Simulation {
         // A sliding sphere stays on the side wall: these impulses change v_z and scale its
         // tangential velocity only.
         let mut v = wall_rule(v0, n, vn, c, ct);
+        if self.sloped(i) {
+            v = self.support_reaction(i, v);
+        }
         if kind == EventKind::Sonotrode && self.floor_captures(v[2]) {
             // Held: on the floor exactly (the replay places it there too), v_z = 0.
             v[2] = 0.0;
@@ -1305,7 +1425,7 @@ impl Simulation {
             return;
         }
         let p = &self.p[i];
-        let flight = Parabola { r: p.r, v: p.v, g: self.g_of(i) };
+        let flight = Parabola { r: p.r, v: p.v, a: self.acc_of(i) };
         let t_max = t_cross - p.t;
         // The box the centre sweeps from now to the cell exit: features whose grown boxes
         // miss it cannot be touched in this cell.
@@ -1326,9 +1446,19 @@ impl Simulation {
             (lo, hi, chord)
         };
         let (mut lo, mut hi, mut chord) = window(best.0);
+        // A sphere held on a face moves parallel to it, and to every face of the same
+        // orientation: those it never meets (the ones in its plane hold it already).
+        let own = self.held_normal(i);
         for &f in self.features.in_cell(p.cell as usize) {
             if !self.features.near(f, lo, hi) {
                 continue;
+            }
+            if let Some(m) = own {
+                if self.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
+                    || self.features.in_plane(f, self.held_on[i], m, crate::parts::HOLD_FLATNESS_SIGMA * 2.0 * self.half_sigma)
+                {
+                    continue;
+                }
             }
             if let Some((a, b, reach)) = chord {
                 if !self.features.may_touch(f, a, b, reach) {
@@ -1396,7 +1526,8 @@ impl Simulation {
         self.advance(i, t);
         let v0 = self.p[i].v;
         let r = self.p[i].r;
-        let d = sub(self.features.closest_point(f, r), r);
+        let q = self.features.closest_point(f, r);
+        let d = sub(q, r);
         let dist = dot(d, d).sqrt();
         let sigma = 2.0 * self.half_sigma;
         self.note_overlap((self.half_sigma - dist) / sigma);
@@ -1406,6 +1537,38 @@ impl Simulation {
         let contact = Some((part, triangle, n));
         if !(vn > 0.0) {
             self.counters.grazing += 1;
+            // Touching a face that holds spheres with no normal speed, gravity pressing it
+            // in: the limit of its hops, held there whatever the face's restitution (a
+            // contact that would otherwise never resolve).
+            if let Some(m) = self.features.hold_normal(f).filter(|_| self.faces_hold && !self.resting[i] && !self.sliding[i]) {
+                self.p[i].r = [q[0] + self.half_sigma * m[0], q[1] + self.half_sigma * m[1], q[2] + self.half_sigma * m[2]];
+                self.p[i].v = remove_along(v0, m);
+                self.set_resting(i, true);
+                self.support[i] = f;
+                self.held_on[i] = f;
+                self.counters.captures += 1;
+            } else if self.tc > 0.0 && !self.resting[i] && -self.g * n[2] > 0.0 {
+                // Touching an edge or a vertex (or a face that holds nothing) with no normal
+                // speed while gravity presses it in: a sphere rolling over an edge, a
+                // contact that would otherwise never resolve. It leaves at the creep speed
+                // (see `Simulation::creep_speed`), below which such contacts are elastic, and
+                // hops off the edge (a convex edge throws elastic hops outwards).
+                self.counters.grazing -= 1;
+                let push = self.creep_speed();
+                self.p[i].v = [v0[0] - (vn + push) * n[0], v0[1] - (vn + push) * n[1], v0[2] - (vn + push) * n[2]];
+                let was_sliding = self.sliding[i];
+                self.set_sliding(i, false);
+                let e = Impact {
+                    kind, t, i, j: None, regularised: true, grazing: false, c: 1.0, vi0: v0, vj0: [0.0; 3],
+                    delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
+                };
+                self.book(e, !was_sliding, sink);
+                if was_sliding {
+                    self.wall_contact(i, t, sink);
+                    self.predict(i);
+                }
+                return;
+            }
             let e = Impact {
                 kind, t, i, j: None, regularised: false, grazing: true, c: 1.0, vi0: v0, vj0: [0.0; 3],
                 delta_v: [0.0; 3], wall_velocity: 0.0, part: contact,
@@ -1413,25 +1576,27 @@ impl Simulation {
             self.emit(e, true, sink);
             return;
         }
-        let regularised = self.regularise(t, i, None);
+        // Below the creep speed an impact on an edge or a vertex is elastic, as the TC model
+        // makes those that follow within t_c: a sphere rolling over an edge would otherwise
+        // settle onto it in ever faster hops.
+        let creeping = self.tc > 0.0 && !self.features.is_face(f) && vn < self.creep_speed();
+        let regularised = creeping || self.regularise(t, i, None);
         let surface = if kind == EventKind::Part { &self.part_surfaces[part as usize] } else { &self.surfaces[kind as usize] };
-        let (c, ct) = if regularised { (1.0, 1.0) } else { (surface.normal(vn), surface.tangential()) };
+        // The face's own law decides whether it can hold: a perfectly elastic face never
+        // collapses a sphere's hops, however the TC model treats this one.
+        let law = surface.normal(vn);
+        let (c, ct) = if regularised { (1.0, 1.0) } else { (law, surface.tangential()) };
         let mut v = wall_rule(v0, n, vn, c, ct);
-        // A held sphere: pushed down, its support takes the vertical part of the impulse;
-        // pushed up, it leaves it.
         if self.resting[i] {
-            if v[2] <= 0.0 {
-                v[2] = 0.0;
-            } else {
-                self.set_resting(i, false);
-            }
-        } else if self.features.holds(f) && !self.sliding[i] && self.face_captures(v[2], c) {
-            // Held by the face: on its plane exactly (z = q_z + σ/2 with q the contact, as
-            // the replay places it too), v_z = 0.
-            v[2] = 0.0;
-            self.p[i].r[2] = r[2] + d[2] + self.half_sigma;
+            v = self.support_reaction(i, v);
+        } else if let Some(m) = self.features.hold_normal(f).filter(|m| !self.sliding[i] && self.face_captures(dot(v, *m), law, m[2])) {
+            // Held by the face: σ/2 above the contact q along its normal m exactly (as the
+            // replay places it too), its velocity in the face's plane.
+            self.p[i].r = [q[0] + self.half_sigma * m[0], q[1] + self.half_sigma * m[1], q[2] + self.half_sigma * m[2]];
+            v = remove_along(v, m);
             self.set_resting(i, true);
             self.support[i] = f;
+            self.held_on[i] = f;
             self.counters.captures += 1;
         }
         self.p[i].v = v;
@@ -1558,7 +1723,7 @@ fn set_flag(flags: &mut [bool], count: &mut usize, i: usize, on: bool) {
 }
 
 /// The box a centre on `flight` sweeps over τ ∈ [from, to]: x and y are linear in τ, z a
-/// parabola with its apex at τ = v_z / g.
+/// parabola with its apex at τ = v_z / g (and along a slope, each axis its own).
 #[inline]
 fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f64; 3]) {
     let to = to.max(from);
@@ -1569,13 +1734,27 @@ fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f64; 3]) {
     let (b, _) = flight.at(to);
     let mut lo = [a[0].min(b[0]), a[1].min(b[1]), a[2].min(b[2])];
     let mut hi = [a[0].max(b[0]), a[1].max(b[1]), a[2].max(b[2])];
-    if flight.g > 0.0 {
-        let apex = flight.v[2] / flight.g;
-        if apex > from && apex < to {
-            hi[2] = hi[2].max(flight.at(apex).0[2]);
+    for k in 0..3 {
+        if flight.a[k] != 0.0 {
+            let turn = -flight.v[k] / flight.a[k];
+            if turn > from && turn < to {
+                let x = flight.at(turn).0[k];
+                lo[k] = lo[k].min(x);
+                hi[k] = hi[k].max(x);
+            }
         }
     }
     lo = lo.map(|x| x - 1e-12 * x.abs());
     hi = hi.map(|x| x + 1e-12 * x.abs());
     (lo, hi)
+}
+
+/// v less its component along the unit vector m: v − (v·m) m (on m = ẑ, v_z set to 0).
+#[inline]
+pub fn remove_along(v: [f64; 3], m: [f64; 3]) -> [f64; 3] {
+    if m == [0.0, 0.0, 1.0] {
+        return [v[0], v[1], 0.0];
+    }
+    let vm = dot(v, m);
+    [v[0] - vm * m[0], v[1] - vm * m[1], v[2] - vm * m[2]]
 }

@@ -28,7 +28,7 @@ impl Plane {
 #[inline(always)]
 pub fn time_of_impact(plane: &Plane, flight: &Parabola, radius: f64) -> f64 {
     let n = plane.normal;
-    first_entry(plane.distance(flight.r) - radius, dot(n, flight.v), -0.5 * flight.g * n[2])
+    first_entry(plane.distance(flight.r) - radius, dot(n, flight.v), 0.5 * dot(n, flight.a))
 }
 
 #[cfg(test)]
@@ -39,12 +39,12 @@ mod tests {
     fn a_dropped_sphere_lands_when_the_parabola_says() {
         // Dropped from rest at height h above a floor (radius ρ): lands after √(2 (h − ρ)/g).
         let floor = Plane { normal: [0.0, 0.0, 1.0], offset: 0.0 };
-        let flight = Parabola { r: [0.3, -0.2, 0.1], v: [0.0; 3], g: 9.81 };
+        let flight = Parabola::falling([0.3, -0.2, 0.1], [0.0; 3], 9.81);
         let t = time_of_impact(&floor, &flight, 0.0015);
         assert!((t - (2.0 * (0.1 - 0.0015) / 9.81f64).sqrt()).abs() < 1e-15);
         // A sphere rising away from a ceiling never meets it... until it falls back: not from below.
         let ceiling = Plane { normal: [0.0, 0.0, -1.0], offset: -0.2 };
-        let up = Parabola { r: [0.0, 0.0, 0.1], v: [0.0, 0.0, 1.0], g: 9.81 };
+        let up = Parabola::falling([0.0, 0.0, 0.1], [0.0, 0.0, 1.0], 9.81);
         // Apex at 0.1 + 1/(2 g) = 0.151 < 0.2 − ρ: no contact.
         assert_eq!(time_of_impact(&ceiling, &up, 0.0015), f64::INFINITY);
     }

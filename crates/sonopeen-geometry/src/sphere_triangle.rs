@@ -138,7 +138,7 @@ pub fn face_time_of_impact_with(tri: &Triangle, n2: Vec3, flight: &Parabola, rad
     let n = scale(n2, 1.0 / norm(n2));
     let h0 = dot(n, sub(flight.r, tri.a));
     let h1 = dot(n, flight.v);
-    let h2 = -0.5 * flight.g * n[2];
+    let h2 = 0.5 * dot(flight.a, n);
     let mut best = f64::INFINITY;
     for s in [1.0, -1.0] {
         let t = first_entry(s * h0 - radius, s * h1, s * h2);
@@ -159,7 +159,7 @@ pub fn face_time_of_impact_with(tri: &Triangle, n2: Vec3, flight: &Parabola, rad
 ///
 /// (|d₀|² − ρ²) + 2 d₀·v τ + (|v|² + d₀·a) τ² + (v·a) τ³ + ¼ |a|² τ⁴.
 #[inline]
-pub(crate) fn point_gap(d0: Vec3, v: Vec3, acc: Vec3, radius: f64) -> Quartic {
+pub fn point_gap(d0: Vec3, v: Vec3, acc: Vec3, radius: f64) -> Quartic {
     [
         dot(d0, d0) - radius * radius,
         2.0 * dot(d0, v),
@@ -256,7 +256,7 @@ mod tests {
         let n = tri.normal();
         assert!((n[1] + s).abs() < 1e-15 && (n[2] - c).abs() < 1e-15);
         let (y0, z0) = (0.01, 0.05);
-        let flight = Parabola { r: [0.0, y0, z0], v: [0.0; 3], g: G };
+        let flight = Parabola::falling([0.0, y0, z0], [0.0; 3], G);
         let t = time_of_impact(&tri, &flight, RHO, 10.0);
         let exact = (2.0 * (z0 - (RHO + s * y0) / c) / G).sqrt();
         assert!((t - exact).abs() < 1e-14, "{t} vs {exact}");
@@ -280,7 +280,7 @@ mod tests {
         // height h < ρ above the edge's line meets the edge when √(y² + h²) = ρ.
         let tri = Triangle { a: [-1.0, 0.0, 0.0], b: [1.0, 0.0, 0.0], c: [0.0, -1.0, -1.0] };
         let (h, y0, u) = (0.001, 0.01, 2.0);
-        let flight = Parabola { r: [0.2, y0, h], v: [0.0, -u, 0.0], g: 0.0 };
+        let flight = Parabola::falling([0.2, y0, h], [0.0, -u, 0.0], 0.0);
         let t = time_of_impact(&tri, &flight, RHO, 1.0);
         let exact = (y0 - (RHO * RHO - h * h).sqrt()) / u;
         assert!((t - exact).abs() < 1e-15, "{t} vs {exact}");
@@ -299,7 +299,7 @@ mod tests {
         let tip = [0.0, 0.0, 0.0];
         let tri = Triangle { a: tip, b: [0.05, -0.05, -0.1], c: [-0.05, -0.05, -0.1] };
         let (delta, z0) = (0.001, 0.02);
-        let flight = Parabola { r: [delta, 0.0, z0], v: [0.0; 3], g: G };
+        let flight = Parabola::falling([delta, 0.0, z0], [0.0; 3], G);
         let t = time_of_impact(&tri, &flight, RHO, 1.0);
         let exact = (2.0 * (z0 - (RHO * RHO - delta * delta).sqrt()) / G).sqrt();
         assert!((t - exact).abs() < 1e-13, "{t} vs {exact}");
@@ -311,7 +311,7 @@ mod tests {
         // 1 cm under a horizontal triangle, thrown up to an apex 5 mm below it: its front gap
         // h − ρ is negative throughout, but it never touches the face.
         let tri = floor(0.0);
-        let flight = Parabola { r: [0.0, 0.0, -0.01], v: [0.0, 0.0, (2.0 * G * 0.005f64).sqrt()], g: G };
+        let flight = Parabola::falling([0.0, 0.0, -0.01], [0.0, 0.0, (2.0 * G * 0.005f64).sqrt()], G);
         assert_eq!(time_of_impact(&tri, &flight, RHO, 10.0), f64::INFINITY);
         // Thrown harder, it hits the underside, ρ below the plane.
         let flight = Parabola { v: [0.0, 0.0, 1.0], ..flight };
@@ -325,7 +325,7 @@ mod tests {
         let tri = Triangle { a: [0.0, -0.01, 0.0], b: [0.02, -0.01, 0.0], c: [0.01, 0.01, 0.0] };
         // Starts below the plane at x = −0.01, moving +x and up; lands on top near x = 0.01.
         let (u, w) = (0.1, 1.0);
-        let flight = Parabola { r: [-0.01, 0.0, -0.01], v: [u, 0.0, w], g: G };
+        let flight = Parabola::falling([-0.01, 0.0, -0.01], [u, 0.0, w], G);
         let t = face_time_of_impact(&tri, &flight, RHO, 10.0);
         assert!(t.is_finite());
         let (r, v) = flight.at(t);
@@ -353,7 +353,7 @@ mod tests {
             }
             let r = p().map(|x| 2.0 * x);
             let v = p().map(|x| 200.0 * x);
-            let flight = Parabola { r, v, g: G };
+            let flight = Parabola::falling(r, v, G);
             if gap(&tri, &flight, 0.0) < 0.0 {
                 continue;
             }

@@ -157,19 +157,32 @@ pub struct SphereRecord {
     pub t: f64,
     /// Its last collision, s (−∞ if none).
     pub last_collision: f64,
-    /// Bit 0: the sphere slides on the side wall. Bit 1: it rests on the static floor.
+    /// Bit 0: the sphere slides on the side wall. Bit 1: it is held (by the floor, or a
+    /// face). Bit 2: it is held by a face (version 3), whose part is bits 8–15 (255: the
+    /// chamber's cavity) and triangle bits 32–63.
     pub flags: u64,
 }
 
+/// The part code of the chamber's cavity in [`SphereRecord::flags`].
+const FLAGS_CHAMBER: u64 = 255;
+
 impl From<LazyState> for SphereRecord {
     fn from(s: LazyState) -> Self {
-        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, flags: s.sliding as u64 | (s.resting as u64) << 1 }
+        let support = s.support.map_or(0, |[part, triangle]| {
+            let code = if part == sonopeen_engine::parts::CHAMBER { FLAGS_CHAMBER } else { part as u64 };
+            4 | code << 8 | (triangle as u64) << 32
+        });
+        SphereRecord { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, flags: s.sliding as u64 | (s.resting as u64) << 1 | support }
     }
 }
 
 impl From<SphereRecord> for LazyState {
     fn from(s: SphereRecord) -> Self {
-        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, sliding: s.flags & 1 != 0, resting: s.flags & 2 != 0 }
+        let support = (s.flags & 4 != 0).then(|| {
+            let code = (s.flags >> 8) & 0xff;
+            [if code == FLAGS_CHAMBER { sonopeen_engine::parts::CHAMBER } else { code as u32 }, (s.flags >> 32) as u32]
+        });
+        LazyState { r: s.r, v: s.v, t: s.t, last_collision: s.last_collision, sliding: s.flags & 1 != 0, resting: s.flags & 2 != 0, support }
     }
 }
 
@@ -490,8 +503,8 @@ mod tests {
             spheres: Vec<SphereRecord>,
         }
         let states = vec![
-            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY, sliding: false, resting: true },
-            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7, sliding: true, resting: false },
+            LazyState { r: [1.0, 2.0, 3.0], v: [4.0, 5.0, 6.0], t: 0.5, last_collision: f64::NEG_INFINITY, sliding: false, resting: true, support: None },
+            LazyState { r: [-1.0, 0.0, 1e-3], v: [0.0, 0.1, -9.0], t: 0.75, last_collision: 0.7, sliding: true, resting: false, support: None },
         ];
         let mut counters = Counters::default();
         counters.collisions = [1, 2, 3, 4];

@@ -1088,7 +1088,32 @@ impl<'a> Replayer<'a> {
     #[inline]
     fn flight_of(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
         let s = &self.states[i];
+        if s.resting && s.support.is_some() {
+            let m = self.normal_of(s.support);
+            if m != [0.0, 0.0, 1.0] {
+                let a = sonopeen_engine::parts::hold_acceleration(m, self.g);
+                return sonopeen_geometry::Parabola { r: s.r, v: s.v, a }.at(t - s.t);
+            }
+        }
         flight(s.r, s.v, if s.resting { 0.0 } else { self.g }, t - s.t, s.sliding.then_some(self.rw))
+    }
+
+    /// The unit normal of a held sphere's support: the face it was captured on (ẑ on the
+    /// floor or a level face), as the engine computes it.
+    fn normal_of(&self, support: Option<[u32; 2]>) -> [f64; 3] {
+        let Some([part, triangle]) = support else { return [0.0, 0.0, 1.0] };
+        let mesh = if part == sonopeen_engine::parts::CHAMBER { self.rec.cavity.as_ref() } else { self.rec.config.parts.get(part as usize).map(|p| &p.placed) };
+        mesh.and_then(|m| self.support_normal([part, triangle], m)).unwrap_or([0.0, 0.0, 1.0])
+    }
+
+    /// The normal of triangle `triangle` of `mesh` (a part's, or the cavity's for
+    /// [`sonopeen_engine::parts::CHAMBER`]) as a support ([`sonopeen_engine::parts::hold_normal`]).
+    fn support_normal(&self, [part, triangle]: [u32; 2], mesh: &sonopeen_geometry::TriMesh) -> Option<[f64; 3]> {
+        if triangle as usize >= mesh.triangles.len() {
+            return None;
+        }
+        let gas = if part == sonopeen_engine::parts::CHAMBER { -1.0 } else { 1.0 };
+        sonopeen_engine::parts::hold_normal(&mesh.triangle(triangle as usize), gas, 2.0 * self.half_sigma)
     }
 
     /// Makes sure a record is ready in the current block, reading the next block if
@@ -1232,23 +1257,39 @@ impl<'a> Replayer<'a> {
             }
             None => ([0.0; 3], [0.0; 3]),
         };
-        // A sphere held after the event moves horizontally, v_z = 0. Where it is captured
+        // A sphere held after the event moves in its support's plane. Where it is captured
         // it is placed on its support exactly, as the engine places it: on the floor,
-        // z = σ/2; on a face, σ/2 above the contact point. While held its z stays.
+        // z = σ/2; on a face, σ/2 above the contact point along the face's normal. After a
+        // pair collision, its support takes the part of its velocity along that normal (a
+        // wall event records the velocity after it already).
         let (mut r_i, mut r_j, mut v_i_after, mut v_j_after) = (r_i, r_j, v_i_after, v_j_after);
-        if r.flags & FLAG_RESTING_I != 0 {
-            v_i_after[2] = 0.0;
-            if part.is_some() && !self.states[i].resting {
-                r_i[2] = r_i[2] + (contact[2] - r_i[2]) + self.half_sigma;
-            } else if part.is_none() && !self.states[i].resting {
+        let held_i = r.flags & FLAG_RESTING_I != 0;
+        let held_j = kind == EventKind::Pair && r.flags & FLAG_RESTING_J != 0;
+        let mut support_i = if held_i { self.states[i].support } else { None };
+        let support_j = if held_j { self.states[j].support } else { None };
+        if held_i && !self.states[i].resting {
+            if let Some(mesh) = &part {
+                let owner = r.part().map_or(sonopeen_engine::parts::CHAMBER, |k| k as u32);
+                let m = self.support_normal([owner, j as u32], mesh).unwrap_or([0.0, 0.0, 1.0]);
+                let h = self.half_sigma;
+                r_i = [contact[0] + h * m[0], contact[1] + h * m[1], contact[2] + h * m[2]];
+                support_i = Some([owner, j as u32]);
+            } else {
                 r_i[2] = self.half_sigma;
             }
         }
-        if kind == EventKind::Pair && r.flags & FLAG_RESTING_J != 0 {
-            v_j_after[2] = 0.0;
-            if !self.states[j].resting {
-                r_j[2] = self.half_sigma;
+        if kind == EventKind::Pair {
+            if held_i {
+                v_i_after = sonopeen_engine::sim::remove_along(v_i_after, self.normal_of(support_i));
             }
+            if held_j {
+                v_j_after = sonopeen_engine::sim::remove_along(v_j_after, self.normal_of(support_j));
+                if !self.states[j].resting {
+                    r_j[2] = self.half_sigma;
+                }
+            }
+        } else if held_i && support_i.is_none() {
+            v_i_after[2] = 0.0;
         }
         let last = |s: &LazyState| if grazing { s.last_collision } else { t };
         let si = &mut self.states[i];
@@ -1258,7 +1299,8 @@ impl<'a> Replayer<'a> {
             t,
             last_collision: last(si),
             sliding: r.flags & FLAG_SLIDING_I != 0,
-            resting: r.flags & FLAG_RESTING_I != 0,
+            resting: held_i,
+            support: support_i,
         };
         if kind == EventKind::Pair {
             let sj = &mut self.states[j];
@@ -1268,7 +1310,8 @@ impl<'a> Replayer<'a> {
                 t,
                 last_collision: last(sj),
                 sliding: r.flags & FLAG_SLIDING_J != 0,
-                resting: r.flags & FLAG_RESTING_J != 0,
+                resting: held_j,
+                support: support_j,
             };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };

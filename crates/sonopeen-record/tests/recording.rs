@@ -525,15 +525,24 @@ fn tray() -> sonopeen_geometry::TriMesh {
 
 #[test]
 fn spheres_held_by_a_face_replay_and_resume_exactly() {
-    // The §3.1 chamber, sonotrode off, inelastic floor, and an inelastic tray part: shot
+    // The §3.1 chamber, sonotrode off, inelastic floor, an inelastic tray and a ramp: shot
     // settles on the floor and in the tray, each held (on the tray: placed σ/2 above the
-    // contact at its capture, then moving horizontally until it leaves the tray's face).
+    // contact at its capture, then moving horizontally until it leaves the tray's face), and
+    // slides down the ramp held on it (accelerating in its plane).
     let mut cfg = sonopeen_config::load(
         sonopeen_config::Source::Preset("sec3.1-cw0.60"),
         &["sonotrode.amplitude_m=0".into(), "restitution.sonotrode.c=0.5".into(), "run.warmup_s=0.1".into(), "run.duration_s=1.0".into()],
     )
     .unwrap();
-    cfg.parts = vec![sonopeen_engine::Part::from_placed("tray", tray(), sonopeen_engine::config::Surface::Constant { c: 0.5, tangential: 1.0 })];
+    // And a ramp: a 24 mm square tilted by 12° about x, on which shot slides down, held.
+    let ramp = {
+        let (s, c) = 12f64.to_radians().sin_cos();
+        let at = |x: f64, y: f64| [0.02 + x, y * c, 0.02 + y * s];
+        let h = 0.012;
+        sonopeen_geometry::TriMesh::new(vec![at(-h, -h), at(h, -h), at(h, h), at(-h, h)], vec![[0, 1, 2], [0, 2, 3]]).unwrap()
+    };
+    let law = sonopeen_engine::config::Surface::Constant { c: 0.5, tangential: 1.0 };
+    cfg.parts = vec![sonopeen_engine::Part::from_placed("tray", tray(), law), sonopeen_engine::Part::from_placed("ramp", ramp, law)];
     cfg.validate().unwrap();
     let path = record(&cfg, "tray.mcap");
     let rec = Recording::open(&path).unwrap();
@@ -550,7 +559,10 @@ fn spheres_held_by_a_face_replay_and_resume_exactly() {
     let in_tray = last.spheres.iter().filter(|s| s.resting && s.r[2] > 0.015).count();
     assert!(in_tray >= 3, "{in_tray} spheres held in the tray at the end");
     assert!(checked >= 10 && mismatches == 0, "{checked} keyframes, {mismatches} mismatches");
-    assert!(events.iter().any(|e| e.record.part().is_some() && e.record.flags & sonopeen_record::layout::FLAG_RESTING_I != 0));
+    for part in [0, 1] {
+        let held = events.iter().filter(|e| e.record.part() == Some(part) && e.record.flags & sonopeen_record::layout::FLAG_RESTING_I != 0).count();
+        assert!(held > 0, "no sphere held on part {part}");
+    }
     let mut sim = Simulation::new(&cfg).unwrap();
     sim.run_until(1.1, &mut ()).unwrap();
     assert_eq!(rec.states_at(&[1.1]).unwrap()[0], sim.states());
