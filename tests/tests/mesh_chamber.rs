@@ -267,6 +267,24 @@ fn bad_chamber_meshes_are_refused_naming_the_problem() {
         let e = Simulation::new(&mesh_chamber(10, mesh, 9.81)).err().expect("refused");
         assert!(e.to_string().contains(want) && e.field == "domain.mesh", "{e}");
     }
+    // Files: missing, not a mesh, an open mesh (the pin is closed, a tilted plate is not).
+    let dir = std::env::temp_dir().join(format!("sonopeen-mesh-chamber-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("junk.stl"), b"solid nothing here").unwrap();
+    let toml = |mesh: &str| {
+        let mut t = sonopeen_config::to_toml(&sonopeen_config::load(sonopeen_config::Source::Preset("table1-n200"), &[]).unwrap());
+        let start = t.find("[domain]").unwrap();
+        let end = start + t[start..].find("\n[").unwrap() + 1;
+        t.replace_range(start..end, &format!("[domain]\nkind = \"mesh\"\nmesh = \"{mesh}\"\nunit = \"mm\"\n\n"));
+        t
+    };
+    for (mesh, want) in [("nope.stl", "cannot read"), ("junk.stl", "junk.stl")] {
+        let text = toml(mesh);
+        let path = dir.join("chamber.toml");
+        std::fs::write(&path, &text).unwrap();
+        let e = sonopeen_config::load(sonopeen_config::Source::File(&path), &[]).unwrap_err().to_string();
+        assert!(e.contains("domain.mesh") && e.contains(want), "{mesh}: {e}");
+    }
     let mut prism = mesh_chamber(10, TriMesh::default(), 9.81);
     prism.domain = Domain::Prism { sides: 2, circumradius_m: 0.03, height_m: 0.04, rotate_deg: 0.0 };
     assert!(Simulation::new(&prism).err().unwrap().to_string().contains("3 to 4096 sides"));

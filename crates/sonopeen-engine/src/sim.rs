@@ -484,10 +484,13 @@ impl Simulation {
     #[inline(always)]
     fn at(&self, i: usize, t: f64) -> ([f64; 3], [f64; 3]) {
         let p = &self.p[i];
+        if !self.resting[i] {
+            return flight(p.r, p.v, self.g, t - p.t, self.slide(i));
+        }
         if self.sloped(i) {
             return Parabola { r: p.r, v: p.v, a: self.acc_of(i) }.at(t - p.t);
         }
-        flight(p.r, p.v, self.g_of(i), t - p.t, self.slide(i))
+        flight(p.r, p.v, 0.0, t - p.t, self.slide(i))
     }
 
     /// Sphere i's acceleration: gravity when free; none on the floor or a level face; along
@@ -805,13 +808,14 @@ impl Simulation {
     }
 
     /// First contact of sphere i with the analytic cylinder's side wall or cover.
+    #[inline(always)]
     fn cylinder_time(&self, i: usize, rw2: f64, cover_z: f64) -> (f64, u32) {
         let p = &self.p[i];
         // Side wall, eq (1): gap (R − σ/2)² − |ρ + u τ|² in the horizontal plane. A sliding
         // sphere is on it already.
         let side = if self.sliding[i] {
             f64::INFINITY
-        } else if self.sloped(i) {
+        } else if self.resting[i] && self.sloped(i) {
             // Held on a slope, it accelerates horizontally too: the gap is the quartic
             // rw² − |ρ + u τ + ½ a τ²|².
             let a = self.acc_of(i);
@@ -821,7 +825,7 @@ impl Simulation {
             first_entry(rw2 - (p.r[0] * p.r[0] + p.r[1] * p.r[1]), -2.0 * (p.r[0] * p.v[0] + p.r[1] * p.v[1]), -(p.v[0] * p.v[0] + p.v[1] * p.v[1]))
         };
         // Cover, eq (3): gap (H − σ/2) − z(τ) (none where a part replaces it).
-        let az = self.acc_of(i)[2];
+        let az = if self.resting[i] { self.acc_of(i)[2] } else { -self.g };
         let cover = if cover_z.is_finite() { first_entry(cover_z - p.r[2], -p.v[2], -0.5 * az) } else { f64::INFINITY };
         if p.t + cover < p.t + side {
             (p.t + cover, COVER)
@@ -938,6 +942,7 @@ impl Simulation {
         let c = self.ucell[i];
         let mut best = (f64::INFINITY, 0u8);
         let sliding = self.sliding[i];
+        let acc = self.acc_of(i);
         for a in 0..3 {
             let lo = self.grid.lower(a, c[a]);
             let hi = self.grid.lower(a, c[a] + 1);
@@ -949,7 +954,7 @@ impl Simulation {
                 let t = if sliding && a < 2 {
                     self.circle_exit(r, v, a, plane, dir)
                 } else {
-                    let acc = self.acc_of(i)[a];
+                    let acc = acc[a];
                     // Gap to the lower face, x(τ) − lo; to the upper face, hi − x(τ).
                     if dir < 0 { first_entry(r[a] - lo, v[a], 0.5 * acc) } else { first_entry(hi - r[a], -v[a], -0.5 * acc) }
                 };
@@ -1144,13 +1149,20 @@ impl Simulation {
         // P/m = (1 + c) u_n / (w_i + w_j), which is (1 + c) u_n / 2, eq (4), when both fly.
         // A held sphere whose partner lies below its support's plane is pulled off it by the
         // impulse (a support only pushes): it leaves first.
-        for (k, toward) in [(i, n), (j, [-n[0], -n[1], -n[2]])] {
-            if self.resting[k] && self.support[k] != NO_FACE && dot(toward, self.held_normal(k).unwrap_or([0.0, 0.0, 1.0])) < 0.0 {
-                self.set_resting(k, false);
+        if self.n_resting > 0 {
+            for (k, toward) in [(i, n), (j, [-n[0], -n[1], -n[2]])] {
+                if self.resting[k] && self.support[k] != NO_FACE && dot(toward, self.held_normal(k).unwrap_or([0.0, 0.0, 1.0])) < 0.0 {
+                    self.set_resting(k, false);
+                }
             }
         }
         let held = [self.resting[i], self.resting[j]];
-        let normals = [self.held_normal(i).unwrap_or([0.0, 0.0, 1.0]), self.held_normal(j).unwrap_or([0.0, 0.0, 1.0])];
+        let up = [0.0, 0.0, 1.0];
+        let normals = if held[0] || held[1] {
+            [self.held_normal(i).unwrap_or(up), self.held_normal(j).unwrap_or(up)]
+        } else {
+            [up, up]
+        };
         // w = 1 − (n̂·m)² for a sphere held on a support of normal m (n_x² + n_y² on the floor
         // or a level face), 1 for a free one.
         let w = |h: bool, m: [f64; 3]| {
@@ -1337,7 +1349,7 @@ impl Simulation {
         let regularised = self.regularise(t, i, None);
         let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
         let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.sloped(i) {
+        if self.resting[i] && self.sloped(i) {
             v = self.support_reaction(i, v);
         }
         if self.capturable(v, n, i) {
@@ -1399,7 +1411,7 @@ impl Simulation {
         // A sliding sphere stays on the side wall: these impulses change v_z and scale its
         // tangential velocity only.
         let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.sloped(i) {
+        if self.resting[i] && self.sloped(i) {
             v = self.support_reaction(i, v);
         }
         if kind == EventKind::Sonotrode && self.floor_captures(v[2]) {
