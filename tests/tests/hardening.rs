@@ -1,6 +1,6 @@
 //! No input makes sonopeen panic or hang. Random values — NaN, ±∞, zeros, negatives,
 //! 10^±300, subnormals, huge integers, strings — for every key of the configuration, alone
-//! and in combination, on the chamber and on the periodic box. Each configuration either
+//! and in combination, on the chamber, on the hexagonal prism chamber and on the periodic box. Each configuration either
 //! fails to load with a message that names a key, or builds a simulation that then runs and
 //! records a bounded number of events to completion, well inside a time limit.
 
@@ -18,6 +18,10 @@ const KEYS: &[(&str, Kind)] = &[
     ("domain.radius_m", Kind::Real),
     ("domain.height_m", Kind::Real),
     ("domain.packing_fraction", Kind::Real),
+    ("domain.sides", Kind::Integer),
+    ("domain.circumradius_m", Kind::Real),
+    ("domain.rotate_deg", Kind::Real),
+    ("domain.scale", Kind::Real),
     ("shot.count", Kind::Integer),
     ("shot.diameter_m", Kind::Real),
     ("shot.density_kg_m3", Kind::Real),
@@ -97,6 +101,8 @@ const NASTY_INTEGERS: &[&str] = &[
 const WORDS: &[&str] = &[
     "\"chamber\"",
     "\"periodic_box\"",
+    "\"prism\"",
+    "\"mesh\"",
     "\"sine\"",
     "\"triangle\"",
     "\"constant\"",
@@ -178,6 +184,7 @@ fn try_case(base: usize, sets: &[String]) -> Fate {
     let source = match base {
         0 => Source::Preset("sec3.1-cw0.60"),
         1 => Source::Preset("table1-n200"),
+        3 => Source::Preset("table1-n1000-hex"),
         _ => Source::Text {
             toml: &in_a_box,
             origin: "box",
@@ -224,7 +231,12 @@ fn judge(base: usize, sets: Vec<String>) -> Result<Fate, String> {
         let fate = std::panic::catch_unwind(|| try_case(base, &sets));
         let _ = tx.send(fate);
     });
-    match rx.recv_timeout(Duration::from_secs(60)) {
+    let started = std::time::Instant::now();
+    let answer = rx.recv_timeout(Duration::from_secs(60));
+    if started.elapsed() > Duration::from_secs(3) {
+        eprintln!("slow case ({:.1} s): {label}", started.elapsed().as_secs_f64());
+    }
+    match answer {
         Ok(Ok(fate)) => Ok(fate),
         Ok(Err(_)) => Err(format!("panicked: {label}")),
         Err(_) => {
@@ -310,7 +322,7 @@ proptest! {
     #![proptest_config(config(2000))]
 
     #[test]
-    fn no_input_panics_or_hangs(base in 0usize..3, sets in overrides()) {
+    fn no_input_panics_or_hangs(base in 0usize..4, sets in overrides()) {
         check(base, sets)?;
     }
 }
@@ -320,7 +332,7 @@ proptest! {
 
     /// Values of the right kind and a plausible size, most of which run.
     #[test]
-    fn plausible_inputs_run_or_are_refused_clearly(base in 0usize..3, sets in plausible_overrides()) {
+    fn plausible_inputs_run_or_are_refused_clearly(base in 0usize..4, sets in plausible_overrides()) {
         check(base, sets)?;
     }
 }

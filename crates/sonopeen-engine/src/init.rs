@@ -72,7 +72,16 @@ fn cavity_sites(cavity: &TriMesh, sigma: f64, amplitude: f64) -> Vec<[f64; 3]> {
     let classes = crate::boundary::classify(cavity);
     let margin = 0.5 * sigma + jitter * 3f64.sqrt() + 1e-9 * sigma;
     let index = ColumnIndex::new(cavity, margin);
-    sites.retain(|&p| index.clear(p, margin, |k| classes[k] != crate::boundary::Class::Floor) && index.contains(p));
+    // Each lattice column's crossings and nearby triangles once, for all its sites.
+    let (i0, j0) = ((lo[0] / a).ceil() as i64, (lo[1] / a).ceil() as i64);
+    let nx = ((hi[0] / a).floor() as i64 - i0 + 1).max(0) as usize;
+    let columns: Vec<_> = (0..nx * ((hi[1] / a).floor() as i64 - j0 + 1).max(0) as usize)
+        .map(|c| index.column((i0 + (c % nx) as i64) as f64 * a, (j0 + (c / nx) as i64) as f64 * a, margin, |k| classes[k] != crate::boundary::Class::Floor))
+        .collect();
+    sites.retain(|&p| {
+        let c = &columns[((p[1] / a).round() as i64 - j0) as usize * nx + ((p[0] / a).round() as i64 - i0) as usize];
+        c.clear(cavity, p, margin) && c.contains(cavity, p)
+    });
     sites
 }
 

@@ -92,6 +92,70 @@ impl<'a> ColumnIndex<'a> {
         crossings % 2 == 1
     }
 
+    /// What the vertical line through (x, y) meets, for the many points of a lattice column:
+    /// the heights at which it crosses the mesh (None where it meets an edge or a vertex,
+    /// whose parity is ambiguous), and the triangles k with `counts(k)` whose boxes come within
+    /// `margin` of it.
+    pub fn column(&self, x: f64, y: f64, margin: f64, counts: impl Fn(usize) -> bool) -> Column {
+        let (lo, hi) = self.bounds;
+        let mut crossings = Some(Vec::new());
+        if x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1] {
+            let c = self.column_of(x, y);
+            for &k in &self.buckets[c[1] * self.n[0] + c[0]] {
+                let (blo, bhi) = self.boxes[k as usize];
+                if x < blo[0] || x > bhi[0] || y < blo[1] || y > bhi[1] {
+                    continue;
+                }
+                let [a, b, c] = self.mesh.triangle(k as usize).vertices();
+                let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
+                let (wa, wb, wc) = (edge(b, c), edge(c, a), edge(a, b));
+                let total = wa + wb + wc;
+                if total == 0.0 {
+                    continue;
+                }
+                let tol = 1e-12 * total.abs();
+                let w = [wa, wb, wc];
+                if w.iter().all(|v| v * total >= -tol) {
+                    if w.iter().any(|v| v.abs() <= tol) {
+                        crossings = None;
+                        break;
+                    }
+                    if let Some(list) = crossings.as_mut() {
+                        list.push((wa * a[2] + wb * b[2] + wc * c[2]) / total);
+                    }
+                }
+            }
+        }
+        let mut near = Vec::new();
+        let (a, b) = (self.column_of(x - margin, y - margin), self.column_of(x + margin, y + margin));
+        for cy in a[1]..=b[1] {
+            for cx in a[0]..=b[0] {
+                for &k in &self.buckets[cy * self.n[0] + cx] {
+                    let (blo, bhi) = self.boxes[k as usize];
+                    if x >= blo[0] - margin && x <= bhi[0] + margin && y >= blo[1] - margin && y <= bhi[1] + margin
+                        && counts(k as usize)
+                        && shadow_distance(self.mesh.triangle(k as usize).vertices(), x, y) <= margin
+                    {
+                        near.push((k, blo[2] - margin, bhi[2] + margin));
+                    }
+                }
+            }
+        }
+        near.sort_unstable_by_key(|n| n.0);
+        near.dedup_by_key(|n| n.0);
+        // The heights where a point may come within the margin: the union of the boxes'.
+        let mut spans: Vec<(f64, f64)> = near.iter().map(|&(_, lo, hi)| (lo, hi)).collect();
+        spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut risky: Vec<(f64, f64)> = Vec::new();
+        for (lo, hi) in spans {
+            match risky.last_mut() {
+                Some(last) if lo <= last.1 => last.1 = last.1.max(hi),
+                _ => risky.push((lo, hi)),
+            }
+        }
+        Column { crossings, near, risky }
+    }
+
     /// Whether some triangle's shadow on the xy plane holds (x, y): a vertical line there
     /// meets the mesh.
     pub fn covers(&self, x: f64, y: f64) -> bool {
@@ -138,6 +202,62 @@ impl<'a> ColumnIndex<'a> {
             }
         }
         true
+    }
+}
+
+/// The distance in the xy plane from (x, y) to a triangle's shadow on it: a lower bound of
+/// the distance from any point of the vertical line through (x, y) to the triangle.
+fn shadow_distance(t: [Vec3; 3], x: f64, y: f64) -> f64 {
+    let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
+    let w = [edge(t[1], t[2]), edge(t[2], t[0]), edge(t[0], t[1])];
+    if w.iter().all(|&s| s >= 0.0) || w.iter().all(|&s| s <= 0.0) {
+        return 0.0;
+    }
+    let segment = |u: Vec3, v: Vec3| {
+        let (ex, ey) = (v[0] - u[0], v[1] - u[1]);
+        let len2 = ex * ex + ey * ey;
+        let s = if len2 > 0.0 { (((x - u[0]) * ex + (y - u[1]) * ey) / len2).clamp(0.0, 1.0) } else { 0.0 };
+        (x - u[0] - s * ex).hypot(y - u[1] - s * ey)
+    };
+    segment(t[0], t[1]).min(segment(t[1], t[2])).min(segment(t[2], t[0]))
+}
+
+/// A vertical line's view of a mesh ([`ColumnIndex::column`]).
+#[derive(Clone, Debug)]
+pub struct Column {
+    crossings: Option<Vec<f64>>,
+    /// Triangles near the line, with the z range of their boxes grown by the margin.
+    near: Vec<(u32, f64, f64)>,
+    /// The union of those z ranges, sorted.
+    risky: Vec<(f64, f64)>,
+}
+
+impl Column {
+    /// Whether the point of this line at height z lies inside the closed mesh: the parity of
+    /// the crossings above it, or the winding number where the line meets an edge or a vertex
+    /// or passes a crossing exactly.
+    pub fn contains(&self, mesh: &TriMesh, p: Vec3) -> bool {
+        match &self.crossings {
+            Some(list) if !list.contains(&p[2]) => list.iter().filter(|&&z| z > p[2]).count() % 2 == 1,
+            _ => mesh.winding_number(p) > 0.5,
+        }
+    }
+
+    /// Whether the point p of this line lies further than the column's margin from every
+    /// triangle it counted.
+    pub fn clear(&self, mesh: &TriMesh, p: Vec3, margin: f64) -> bool {
+        let z = p[2];
+        let i = self.risky.partition_point(|r| r.1 < z);
+        if self.risky.get(i).is_none_or(|r| r.0 > z) {
+            return true;
+        }
+        self.near.iter().all(|&(k, zlo, zhi)| {
+            if z < zlo || z > zhi {
+                return true;
+            }
+            let d = sub(p, mesh.triangle(k as usize).closest_point(p));
+            dot(d, d) > margin * margin
+        })
     }
 }
 
