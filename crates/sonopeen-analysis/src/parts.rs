@@ -17,6 +17,8 @@ use std::sync::Arc;
 /// One part's impacts, triangle by triangle.
 #[derive(Clone, Debug, Serialize)]
 pub struct PartImpacts {
+    /// Whether the part replaces the cover as the peened sample (`closes_top`).
+    pub replaces_cover: bool,
     pub name: String,
     /// Index of the part in the configuration.
     pub index: u32,
@@ -62,6 +64,7 @@ impl PartImpacts {
         }
         PartImpacts {
             name: part.name.clone(),
+            replaces_cover: part.closes_top,
             index,
             area_mm2,
             centroid_mm,
@@ -285,6 +288,7 @@ impl PartImpacts {
         let hit = self.impacts.iter().zip(&self.area_mm2).filter(|(c, _)| **c > 0.0).map(|(_, a)| a).sum::<f64>();
         PartHeadline {
             name: self.name.clone(),
+            replaces_cover: self.replaces_cover,
             triangles: self.impacts.len(),
             area_mm2: area,
             impacts: total.round() as u64,
@@ -303,6 +307,8 @@ impl PartImpacts {
 #[derive(Clone, Debug, Serialize)]
 pub struct PartHeadline {
     pub name: String,
+    /// Whether the part replaces the cover as the peened sample.
+    pub replaces_cover: bool,
     pub triangles: usize,
     pub area_mm2: f64,
     pub impacts: u64,

@@ -163,6 +163,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             eprintln!("overlays and summary: {} files in {}", written.len(), out.display());
             for (label, a) in &analyses {
                 let h = a.headline();
+                // A part that replaces the cover is the sample: its numbers, not the empty cover's.
+                if let Some(p) = h.parts.iter().find(|p| p.replaces_cover) {
+                    println!(
+                        "{label}: the cover is replaced by part {}: {} impacts, N {:.3} ± {:.3} mm⁻² s⁻¹ over its {:.0} mm², CV {:.2} over its triangles, {:.0} % of its area hit",
+                        p.name, p.impacts, p.mean_density_per_mm2_s, p.mean_density_err_per_mm2_s, p.area_mm2, p.density_cv, 100.0 * p.area_hit_fraction
+                    );
+                    continue;
+                }
                 println!(
                     "{label}: N_cover centre {:.3} ± {:.3}, border {:.3} ± {:.3} mm⁻² s⁻¹ (ratio {:.2}); angle peak {:.1}°; mean v_z {:.2} m/s",
                     h.n_cover_centre, h.n_cover_centre_err, h.n_cover_border, h.n_cover_border_err, h.n_cover_border_over_centre, h.angle_peak_deg, h.vz_mean_m_s
