@@ -76,20 +76,22 @@ impl Section {
         let index = ColumnIndex::new(cavity, sigma);
         let (lo, hi) = cavity.aabb();
         let h = RASTER_STEP_M;
-        let reachable = |z: f64| {
-            let mut points = Vec::new();
-            let (nx, ny) = (((hi[0] - lo[0]) / h).ceil() as i64, ((hi[1] - lo[1]) / h).ceil() as i64);
-            for j in 0..ny {
-                for i in 0..nx {
-                    let p = [lo[0] + (i as f64 + 0.5) * h, lo[1] + (j as f64 + 0.5) * h, z];
-                    if index.contains(p) && index.clear(p, 0.5 * sigma, |k| classes[k] == Class::SideWall) {
-                        points.push([p[0], p[1]]);
+        // Each raster point's vertical line once, for both planes.
+        let levels = [height - 0.5 * sigma, 0.5 * sigma];
+        let mut raster = [Vec::new(), Vec::new()];
+        let (nx, ny) = (((hi[0] - lo[0]) / h).ceil() as i64, ((hi[1] - lo[1]) / h).ceil() as i64);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = (lo[0] + (i as f64 + 0.5) * h, lo[1] + (j as f64 + 0.5) * h);
+                let line = index.column(x, y, 0.5 * sigma, |k| classes[k] == Class::SideWall);
+                for (points, &z) in raster.iter_mut().zip(&levels) {
+                    let p = [x, y, z];
+                    if line.contains(cavity, p) && line.clear(cavity, p, 0.5 * sigma) {
+                        points.push([x, y]);
                     }
                 }
             }
-            points
-        };
-        let raster = [reachable(height - 0.5 * sigma), reachable(0.5 * sigma)];
+        }
         let radius = |p: &[f64; 2]| p[0].hypot(p[1]);
         let reach_m = raster[0].iter().map(radius).fold(0.0, f64::max) + 0.5 * h * std::f64::consts::SQRT_2;
         // The largest disc filled: out to the nearest raster point left out, found as the

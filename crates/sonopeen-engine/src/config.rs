@@ -457,6 +457,20 @@ fn positive(field: &str, x: f64) -> Result<(), ConfigError> {
     }
 }
 
+/// A mesh's placement (a part's, or a mesh chamber's, under `path`): a finite scale > 0,
+/// finite rotation angles and translation.
+fn validate_placement(path: &str, scale: f64, rotate_deg: [f64; 3], translate_m: [f64; 3]) -> Result<(), ConfigError> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(err(&format!("{path}.scale"), scale, "a finite number > 0 is required"));
+    }
+    for (key, v) in [("rotate_deg", rotate_deg), ("translate_m", translate_m)] {
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(err(&format!("{path}.{key}"), format!("{v:?}").as_str(), "three finite numbers are required"));
+        }
+    }
+    Ok(())
+}
+
 /// Checks `x` is finite and ≥ 0.
 fn non_negative(field: &str, x: f64) -> Result<(), ConfigError> {
     if x.is_finite() && x >= 0.0 {
@@ -628,7 +642,7 @@ impl Config {
     fn validate_cavity(&self) -> Result<Arc<TriMesh>, ConfigError> {
         let sigma = self.shot.diameter_m;
         let min_h = sigma + self.sonotrode.amplitude_m;
-        let (field, value) = match &self.domain {
+        let m = match &self.domain {
             Domain::Prism { sides, circumradius_m, height_m, rotate_deg } => {
                 if !(3..=MAX_PRISM_SIDES).contains(sides) {
                     return Err(err("domain.sides", *sides, format!("a prism has 3 to {MAX_PRISM_SIDES} sides")));
@@ -658,20 +672,12 @@ impl Config {
                 }
                 return Ok(self.domain.cavity().expect("a prism has a cavity"));
             }
-            Domain::Mesh(m) => ("domain.mesh", m.mesh.as_str()),
+            Domain::Mesh(m) => m,
             _ => unreachable!("only prism and mesh chambers have a cavity"),
         };
-        let Domain::Mesh(m) = &self.domain else { unreachable!() };
-        if !(m.scale.is_finite() && m.scale > 0.0) {
-            return Err(err("domain.scale", m.scale, "a finite number > 0 is required"));
-        }
-        for (key, v) in [("rotate_deg", m.rotate_deg), ("translate_m", m.translate_m)] {
-            if v.iter().any(|x| !x.is_finite()) {
-                return Err(err(&format!("domain.{key}"), format!("{v:?}").as_str(), "three finite numbers are required"));
-            }
-        }
+        validate_placement("domain", m.scale, m.rotate_deg, m.translate_m)?;
         let mesh = &m.placed;
-        let bad = |why: String| Err(err(field, value, why));
+        let bad = |why: String| Err(err("domain.mesh", m.mesh.as_str(), why));
         if mesh.triangles.is_empty() {
             return bad("no triangles were loaded for the chamber (the configuration crate reads the mesh file)".into());
         }
@@ -897,14 +903,7 @@ impl Config {
                 return Err(err(&format!("{field}.name"), part.name.as_str(), "each part needs its own name"));
             }
             part.restitution.validate(&format!("{field}.restitution"))?;
-            if !(part.scale.is_finite() && part.scale > 0.0) {
-                return Err(err(&format!("{field}.scale"), part.scale, "a finite number > 0 is required"));
-            }
-            for (key, v) in [("rotate_deg", part.rotate_deg), ("translate_m", part.translate_m)] {
-                if v.iter().any(|x| !x.is_finite()) {
-                    return Err(err(&format!("{field}.{key}"), format!("{v:?}").as_str(), "three finite numbers are required"));
-                }
-            }
+            validate_placement(&field, part.scale, part.rotate_deg, part.translate_m)?;
             let mesh = &part.placed;
             if mesh.triangles.is_empty() {
                 return Err(err(
@@ -993,7 +992,8 @@ impl Config {
                     None => x.hypot(y) <= radius - sigma,
                     Some((c, idx, classes)) => {
                         let p = [x, y, height - sigma];
-                        idx.contains(p) && idx.clear(p, sigma, |t| classes[t] == crate::boundary::Class::SideWall) && c.triangles.len() > 0
+                        let line = idx.column(x, y, sigma, |t| classes[t] == crate::boundary::Class::SideWall);
+                        idx.contains(p) && line.clear(c, p, sigma)
                     }
                 };
                 if inside && !index.covers(x, y) {

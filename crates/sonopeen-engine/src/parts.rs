@@ -272,7 +272,6 @@ impl Features {
                 }
                 Feature { shape, kind, part: p, triangle: triangle as u32, lo, hi, across: [NO_FACE; 3], holds: None }
             };
-            let first_face = features.len();
             let mut face_of = vec![NO_FACE; mesh.triangles.len()];
             for k in 0..mesh.triangles.len() {
                 if let Some(kind) = kind_of(k) {
@@ -302,7 +301,6 @@ impl Features {
                     }
                 }
             }
-            debug_assert!(features[first_face..].iter().all(|f| matches!(f.shape, Shape::Face(..))));
             // Each edge and vertex is reported as hit on the first triangle that holds it
             // (and is not the floor).
             let mut vertex_kept = vec![false; mesh.vertices.len()];

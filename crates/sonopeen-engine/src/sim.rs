@@ -1240,6 +1240,18 @@ impl Simulation {
         self.faces_hold && c < 1.0 && vn >= 0.0 && 2.0 * vn < self.g * mz * self.tc
     }
 
+    /// Sphere i, in contact with holding face f (normal m) at q, is held by it: σ/2 above q
+    /// along m exactly (as the replay places it too), its velocity v brought into the
+    /// face's plane (returned).
+    fn hold_on_face(&mut self, i: usize, f: u32, q: [f64; 3], m: [f64; 3], v: [f64; 3]) -> [f64; 3] {
+        self.p[i].r = [q[0] + self.half_sigma * m[0], q[1] + self.half_sigma * m[1], q[2] + self.half_sigma * m[2]];
+        self.set_resting(i, true);
+        self.support[i] = f;
+        self.held_on[i] = f;
+        self.counters.captures += 1;
+        remove_along(v, m)
+    }
+
     /// A held sphere after an impulse left it with velocity v: pushed into its support, the
     /// support takes the part along its normal (on the floor or a level face, v_z); pushed
     /// off it, it leaves it.
@@ -1553,12 +1565,7 @@ impl Simulation {
             // in: the limit of its hops, held there whatever the face's restitution (a
             // contact that would otherwise never resolve).
             if let Some(m) = self.features.hold_normal(f).filter(|_| self.faces_hold && !self.resting[i] && !self.sliding[i]) {
-                self.p[i].r = [q[0] + self.half_sigma * m[0], q[1] + self.half_sigma * m[1], q[2] + self.half_sigma * m[2]];
-                self.p[i].v = remove_along(v0, m);
-                self.set_resting(i, true);
-                self.support[i] = f;
-                self.held_on[i] = f;
-                self.counters.captures += 1;
+                self.p[i].v = self.hold_on_face(i, f, q, m, v0);
             } else if self.tc > 0.0 && !self.resting[i] && -self.g * n[2] > 0.0 {
                 // Touching an edge or a vertex (or a face that holds nothing) with no normal
                 // speed while gravity presses it in: a sphere rolling over an edge, a
@@ -1602,14 +1609,7 @@ impl Simulation {
         if self.resting[i] {
             v = self.support_reaction(i, v);
         } else if let Some(m) = self.features.hold_normal(f).filter(|m| !self.sliding[i] && self.face_captures(dot(v, *m), law, m[2])) {
-            // Held by the face: σ/2 above the contact q along its normal m exactly (as the
-            // replay places it too), its velocity in the face's plane.
-            self.p[i].r = [q[0] + self.half_sigma * m[0], q[1] + self.half_sigma * m[1], q[2] + self.half_sigma * m[2]];
-            v = remove_along(v, m);
-            self.set_resting(i, true);
-            self.support[i] = f;
-            self.held_on[i] = f;
-            self.counters.captures += 1;
+            v = self.hold_on_face(i, f, q, m, v);
         }
         self.p[i].v = v;
         let was_sliding = self.sliding[i];

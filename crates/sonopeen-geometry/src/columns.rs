@@ -60,72 +60,45 @@ impl<'a> ColumnIndex<'a> {
         if (0..3).any(|a| p[a] < lo[a] || p[a] > hi[a]) {
             return false;
         }
-        let c = self.column_of(p[0], p[1]);
-        let mut crossings = 0u32;
+        inside(&self.crossings(p[0], p[1]), self.mesh, p)
+    }
+
+    /// The heights at which the vertical line through (x, y) crosses the mesh; None where it
+    /// meets an edge or a vertex, whose parity is ambiguous.
+    fn crossings(&self, x: f64, y: f64) -> Option<Vec<f64>> {
+        let (lo, hi) = self.bounds;
+        let mut crossings = Vec::new();
+        if x < lo[0] || x > hi[0] || y < lo[1] || y > hi[1] {
+            return Some(crossings);
+        }
+        let c = self.column_of(x, y);
         for &k in &self.buckets[c[1] * self.n[0] + c[0]] {
             let (blo, bhi) = self.boxes[k as usize];
-            if p[0] < blo[0] || p[0] > bhi[0] || p[1] < blo[1] || p[1] > bhi[1] || bhi[2] < p[2] {
+            if x < blo[0] || x > bhi[0] || y < blo[1] || y > bhi[1] {
                 continue;
             }
-            let [a, b, c] = self.mesh.triangle(k as usize).vertices();
-            // Twice the signed areas of the shadow's sub-triangles: p's barycentric
-            // coordinates times twice the shadow's area.
-            let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (p[1] - u[1]) - (v[1] - u[1]) * (p[0] - u[0]);
-            let (wa, wb, wc) = (edge(b, c), edge(c, a), edge(a, b));
-            let total = wa + wb + wc;
+            let t = self.mesh.triangle(k as usize).vertices();
+            let w = shadow_weights(t, x, y);
+            let total = w[0] + w[1] + w[2];
             if total == 0.0 {
-                continue; // a vertical triangle: the ray runs along its plane or misses it
+                continue; // a vertical triangle: the line runs along its plane or misses it
             }
             let tol = 1e-12 * total.abs();
-            let w = [wa, wb, wc];
-            if w.iter().all(|x| x * total >= -tol) {
-                if w.iter().any(|x| x.abs() <= tol) {
-                    return self.mesh.winding_number(p) > 0.5;
+            if w.iter().all(|v| v * total >= -tol) {
+                if w.iter().any(|v| v.abs() <= tol) {
+                    return None;
                 }
-                let z = (wa * a[2] + wb * b[2] + wc * c[2]) / total;
-                if z == p[2] {
-                    return self.mesh.winding_number(p) > 0.5;
-                }
-                crossings += (z > p[2]) as u32;
+                crossings.push((w[0] * t[0][2] + w[1] * t[1][2] + w[2] * t[2][2]) / total);
             }
         }
-        crossings % 2 == 1
+        Some(crossings)
     }
 
     /// What the vertical line through (x, y) meets, for the many points of a lattice column:
-    /// the heights at which it crosses the mesh (None where it meets an edge or a vertex,
-    /// whose parity is ambiguous), and the triangles k with `counts(k)` whose boxes come within
-    /// `margin` of it.
+    /// its crossings with the mesh ([`ColumnIndex::contains`]), and the triangles k with
+    /// `counts(k)` whose shadows come within `margin` of it.
     pub fn column(&self, x: f64, y: f64, margin: f64, counts: impl Fn(usize) -> bool) -> Column {
-        let (lo, hi) = self.bounds;
-        let mut crossings = Some(Vec::new());
-        if x >= lo[0] && x <= hi[0] && y >= lo[1] && y <= hi[1] {
-            let c = self.column_of(x, y);
-            for &k in &self.buckets[c[1] * self.n[0] + c[0]] {
-                let (blo, bhi) = self.boxes[k as usize];
-                if x < blo[0] || x > bhi[0] || y < blo[1] || y > bhi[1] {
-                    continue;
-                }
-                let [a, b, c] = self.mesh.triangle(k as usize).vertices();
-                let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
-                let (wa, wb, wc) = (edge(b, c), edge(c, a), edge(a, b));
-                let total = wa + wb + wc;
-                if total == 0.0 {
-                    continue;
-                }
-                let tol = 1e-12 * total.abs();
-                let w = [wa, wb, wc];
-                if w.iter().all(|v| v * total >= -tol) {
-                    if w.iter().any(|v| v.abs() <= tol) {
-                        crossings = None;
-                        break;
-                    }
-                    if let Some(list) = crossings.as_mut() {
-                        list.push((wa * a[2] + wb * b[2] + wc * c[2]) / total);
-                    }
-                }
-            }
-        }
+        let crossings = self.crossings(x, y);
         let mut near = Vec::new();
         let (a, b) = (self.column_of(x - margin, y - margin), self.column_of(x + margin, y + margin));
         for cy in a[1]..=b[1] {
@@ -173,8 +146,7 @@ impl<'a> ColumnIndex<'a> {
         let c = self.column_of(x, y);
         self.buckets[c[1] * self.n[0] + c[0]].iter().any(|&k| {
             let [a, b, c] = self.mesh.triangle(k as usize).vertices();
-            let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
-            let w = [edge(b, c), edge(c, a), edge(a, b)];
+            let w = shadow_weights([a, b, c], x, y);
             if !(w.iter().all(|&s| s >= 0.0) || w.iter().all(|&s| s <= 0.0)) {
                 return false;
             }
@@ -183,33 +155,12 @@ impl<'a> ColumnIndex<'a> {
             z > p[2]
         })
     }
-
-    /// Whether p lies further than `margin` from every triangle k for which `counts(k)`.
-    pub fn clear(&self, p: Vec3, margin: f64, counts: impl Fn(usize) -> bool) -> bool {
-        let (a, b) = (self.column_of(p[0] - margin, p[1] - margin), self.column_of(p[0] + margin, p[1] + margin));
-        for y in a[1]..=b[1] {
-            for x in a[0]..=b[0] {
-                for &k in &self.buckets[y * self.n[0] + x] {
-                    let (blo, bhi) = self.boxes[k as usize];
-                    if (0..3).any(|ax| p[ax] < blo[ax] - margin || p[ax] > bhi[ax] + margin) || !counts(k as usize) {
-                        continue;
-                    }
-                    let d = sub(p, self.mesh.triangle(k as usize).closest_point(p));
-                    if dot(d, d) <= margin * margin {
-                        return false;
-                    }
-                }
-            }
-        }
-        true
-    }
 }
 
 /// The distance in the xy plane from (x, y) to a triangle's shadow on it: a lower bound of
 /// the distance from any point of the vertical line through (x, y) to the triangle.
 fn shadow_distance(t: [Vec3; 3], x: f64, y: f64) -> f64 {
-    let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
-    let w = [edge(t[1], t[2]), edge(t[2], t[0]), edge(t[0], t[1])];
+    let w = shadow_weights(t, x, y);
     if w.iter().all(|&s| s >= 0.0) || w.iter().all(|&s| s <= 0.0) {
         return 0.0;
     }
@@ -220,6 +171,24 @@ fn shadow_distance(t: [Vec3; 3], x: f64, y: f64) -> f64 {
         (x - u[0] - s * ex).hypot(y - u[1] - s * ey)
     };
     segment(t[0], t[1]).min(segment(t[1], t[2])).min(segment(t[2], t[0]))
+}
+
+/// Twice the signed areas of the sub-triangles that (x, y) cuts a triangle's shadow into:
+/// its barycentric coordinates there times twice the shadow's signed area (all of one sign
+/// inside it).
+fn shadow_weights(t: [Vec3; 3], x: f64, y: f64) -> [f64; 3] {
+    let edge = |u: Vec3, v: Vec3| (v[0] - u[0]) * (y - u[1]) - (v[1] - u[1]) * (x - u[0]);
+    [edge(t[1], t[2]), edge(t[2], t[0]), edge(t[0], t[1])]
+}
+
+/// Whether p lies inside the closed mesh, from the crossings of the vertical line through it:
+/// their parity above p, or the winding number where the line meets an edge or a vertex or
+/// passes a crossing exactly.
+fn inside(crossings: &Option<Vec<f64>>, mesh: &TriMesh, p: Vec3) -> bool {
+    match crossings {
+        Some(list) if !list.contains(&p[2]) => list.iter().filter(|&&z| z > p[2]).count() % 2 == 1,
+        _ => mesh.winding_number(p) > 0.5,
+    }
 }
 
 /// A vertical line's view of a mesh ([`ColumnIndex::column`]).
@@ -237,10 +206,7 @@ impl Column {
     /// the crossings above it, or the winding number where the line meets an edge or a vertex
     /// or passes a crossing exactly.
     pub fn contains(&self, mesh: &TriMesh, p: Vec3) -> bool {
-        match &self.crossings {
-            Some(list) if !list.contains(&p[2]) => list.iter().filter(|&&z| z > p[2]).count() % 2 == 1,
-            _ => mesh.winding_number(p) > 0.5,
-        }
+        inside(&self.crossings, mesh, p)
     }
 
     /// Whether the point p of this line lies further than the column's margin from every
@@ -275,7 +241,7 @@ mod tests {
             let p = [-1.2 + 0.1 * (k % 25) as f64, -1.2 + 0.1 * ((k / 25) % 25) as f64, -0.5 + 0.25 * (k / 625) as f64];
             assert_eq!(idx.contains(p), m.winding_number(p) > 0.5, "{p:?}");
         }
-        assert!(idx.clear([0.0, 0.0, 1.0], 0.8, |_| true));
-        assert!(!idx.clear([0.0, 0.0, 1.0], 0.9, |_| true));
+        assert!(idx.column(0.0, 0.0, 0.8, |_| true).clear(&m, [0.0, 0.0, 1.0], 0.8));
+        assert!(!idx.column(0.0, 0.0, 0.9, |_| true).clear(&m, [0.0, 0.0, 1.0], 0.9));
     }
 }

@@ -5,6 +5,21 @@ use sonopeen_record::session::{self, Monitor};
 use sonopeen_record::{RecordError, Recorder, RecorderOptions, Recording};
 use std::path::PathBuf;
 
+/// Replays the whole recording, comparing each keyframe it meets with the replayed states:
+/// the events, the number of keyframes, and of spheres whose states differed.
+fn replay_against_keyframes(rec: &Recording) -> (Vec<sonopeen_record::ReplayEvent>, usize, usize) {
+    let (mut keyframes, mut mismatches) = (0, 0);
+    let events = rec
+        .replay()
+        .on_keyframe(|k, replayed| {
+            keyframes += 1;
+            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
+        })
+        .map(|e| e.unwrap())
+        .collect();
+    (events, keyframes, mismatches)
+}
+
 fn temp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("sonopeen-record-tests-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -356,16 +371,7 @@ fn a_version_1_recording_still_reads_and_replays_exactly() {
     let mut sim = Simulation::new(rec.config()).unwrap();
     let mut engine: Vec<Collision> = Vec::new();
     sim.run_until(0.15, &mut engine).unwrap();
-    let mut keyframes = 0;
-    let mut mismatches = 0;
-    let replayed: Vec<_> = rec
-        .replay()
-        .on_keyframe(|k, replayed| {
-            keyframes += 1;
-            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
-        })
-        .map(|e| e.unwrap())
-        .collect();
+    let (replayed, keyframes, mismatches) = replay_against_keyframes(&rec);
     assert_eq!(replayed.len(), engine.len());
     for (r, e) in replayed.iter().zip(&engine) {
         assert_eq!(r.record.time_s.to_bits(), e.time.to_bits());
@@ -396,16 +402,8 @@ fn a_version_2_recording_still_reads_and_replays_exactly() {
     let info = rec.info().unwrap();
     assert_eq!((info.format_version, rec.config().parts.len()), (2, 1));
     assert_eq!(rec.config().parts[0].placed.triangles.len(), 10_752);
-    let (mut keyframes, mut mismatches, mut on_part) = (0, 0, 0);
-    let replayed: Vec<_> = rec
-        .replay()
-        .on_keyframe(|k, replayed| {
-            keyframes += 1;
-            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
-        })
-        .map(|e| e.unwrap())
-        .inspect(|e| on_part += e.record.part().is_some() as usize)
-        .collect();
+    let (replayed, keyframes, mismatches) = replay_against_keyframes(&rec);
+    let on_part = replayed.iter().filter(|e| e.record.part().is_some()).count();
     assert!(keyframes >= 3 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
     assert_eq!(on_part as u64, info.by_part["pin"]);
     assert!(on_part > 0);
@@ -431,12 +429,7 @@ fn a_recording_with_a_part_carries_its_mesh_and_replays_its_impacts_exactly() {
     let mut sim = Simulation::new(&cfg).unwrap();
     let mut engine: Vec<Collision> = Vec::new();
     sim.run_until(0.2, &mut engine).unwrap();
-    let mut mismatches = 0;
-    let replayed: Vec<_> = rec
-        .replay()
-        .on_keyframe(|k, replayed| mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count())
-        .map(|e| e.unwrap())
-        .collect();
+    let (replayed, _, mismatches) = replay_against_keyframes(&rec);
     assert_eq!(replayed.len(), engine.len());
     let mut hits = 0;
     for (r, e) in replayed.iter().zip(&engine) {
@@ -475,16 +468,8 @@ fn spheres_held_by_the_floor_replay_and_resume_exactly() {
     .unwrap();
     let path = record(&cfg, "floor.mcap");
     let rec = Recording::open(&path).unwrap();
-    let mut checked = 0;
-    let mut mismatches = 0;
-    let events = rec
-        .replay()
-        .on_keyframe(|k, replayed| {
-            checked += 1;
-            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
-        })
-        .map(|e| e.unwrap())
-        .count();
+    let (events, checked, mismatches) = replay_against_keyframes(&rec);
+    let events = events.len();
     let last = rec.keyframes().last().unwrap().unwrap();
     let held = last.spheres.iter().filter(|s| s.resting).count();
     assert!(held > 150, "{held} spheres held at the end");
@@ -546,15 +531,7 @@ fn spheres_held_by_a_face_replay_and_resume_exactly() {
     cfg.validate().unwrap();
     let path = record(&cfg, "tray.mcap");
     let rec = Recording::open(&path).unwrap();
-    let (mut checked, mut mismatches) = (0, 0);
-    let events: Vec<_> = rec
-        .replay()
-        .on_keyframe(|k, replayed| {
-            checked += 1;
-            mismatches += k.spheres.iter().zip(replayed).filter(|(a, b)| a != b).count();
-        })
-        .map(|e| e.unwrap())
-        .collect();
+    let (events, checked, mismatches) = replay_against_keyframes(&rec);
     let last = rec.keyframes().last().unwrap().unwrap();
     let in_tray = last.spheres.iter().filter(|s| s.resting && s.r[2] > 0.015).count();
     assert!(in_tray >= 3, "{in_tray} spheres held in the tray at the end");
