@@ -73,12 +73,19 @@ fn a_report_and_tables_from_a_short_recording() {
         (vec!["--materials", bad.to_str().unwrap()], "shot.poisson_ratio = 0.7: must lie in (−1, 0.5)"),
         (vec!["--ring-width-mm", "0"], "--ring-width-mm 0: must be a positive length"),
         (vec!["--coverage-maps", "1,-2"], "--coverage-maps -2"),
+        (vec!["--name", "a", "--name", "b"], "--name is given 2 times for 1 recordings"),
+        (vec!["--name", "../up"], "--name `../up`: must be a plain folder name"),
     ] {
         let mut all = vec!["report", file.to_str().unwrap(), "--out", out_soft.to_str().unwrap(), "--quiet"];
         all.extend(args);
         let (ok, _, err) = analyse(&all);
         assert!(!ok && err.contains(needle) && !err.contains("panicked"), "{all:?}: {err}");
     }
+    // Named folders (a pipeline's run names), and the same files as the default names.
+    let named = dir.join("report-named");
+    let (ok, _, err) = analyse(&["report", file.to_str().unwrap(), "--name", "cw-c-0.6", "--out", named.to_str().unwrap(), "--label-key", "restitution.side_wall.c", "--quiet"]);
+    assert!(ok, "{err}");
+    assert!(std::fs::read(named.join("cw-c-0.6/nr_cover.csv")).unwrap() == std::fs::read(out.join("cw/nr_cover.csv")).unwrap());
     let (ok, stdout, err) = analyse(&["tables", file.to_str().unwrap(), "--out", dir.join("t").to_str().unwrap(), "--format", "both"]);
     assert!(ok, "{err}");
     assert!(stdout.contains("impacts:") && stdout.contains("samples:"), "{stdout}");

@@ -153,6 +153,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
             eprintln!("warning: {w}");
         }
         let end = rec.config().run.warmup_s + rec.config().run.duration_s;
+        // Resuming is idempotent: a batch job killed after its run finished but before its
+        // recording was moved into place resumes to nothing, successfully.
+        if rec.reaches_planned_end() {
+            eprintln!("{} already reaches its planned end, t = {end} s: nothing to resume", file.display());
+            return Ok(());
+        }
         warn_if_long(rec.config());
         let mut live = LiveViz::open(args, rec.config(), &name)?;
         drop(rec);

@@ -134,8 +134,12 @@ fn record_inspect_and_reject_bad_recordings() {
     let (ok, _, err) = sonopeen(&["repack", "/nonexistent/run.mcap", "--out", back.to_str().unwrap()]);
     assert!(!ok && err.contains("cannot open recording /nonexistent/run.mcap"), "{err}");
     assert!(std::fs::read_dir(&dir).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().ends_with(".partial")));
+    // Resuming a finished recording is nothing to do, and succeeds (a batch job's retry),
+    // leaving the file as it was.
+    let before = std::fs::read(&file).unwrap();
     let (ok, _, err) = sonopeen(&["run", "--resume", file.to_str().unwrap()]);
-    assert!(!ok && err.contains("complete"), "{err}");
+    assert!(ok && err.contains("already reaches its planned end") && err.contains("nothing to resume"), "{err}");
+    assert!(std::fs::read(&file).unwrap() == before);
 
     let empty = dir.join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();

@@ -23,6 +23,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+pub mod snakemake;
+
 /// A pipeline file.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -101,6 +103,18 @@ pub struct AnalysisSpec {
     /// Width of the border ring of the headline and the coverage, mm.
     #[serde(default = "default_border")]
     pub border_mm: f64,
+}
+
+impl AnalysisSpec {
+    /// Errors naming the field of an analysis whose options cannot be used.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        for (field, v) in [("dr_mm", self.dr_mm), ("ring_width_mm", self.ring_width_mm), ("border_mm", self.border_mm)] {
+            if !(v > 0.0 && v.is_finite()) {
+                bail!("analysis {}: {field} = {v}: must be a positive width in mm", self.name);
+            }
+        }
+        Ok(())
+    }
 }
 
 fn default_border() -> f64 {
@@ -514,13 +528,8 @@ pub fn analyse_all(p: &Pipeline, dir: &Path, jobs: &[Job], progress: &dyn Progre
             if let Some((m, _)) = &materials {
                 options.materials = m.clone();
             }
-            if !(a.ring_width_mm > 0.0) {
-                bail!("analysis {}: ring_width_mm = {}: must be a positive width in mm", a.name, a.ring_width_mm);
-            }
+            a.validate()?;
             options.coverage.ring_width_m = 1e-3 * a.ring_width_mm;
-            if !(a.border_mm > 0.0) {
-                bail!("analysis {}: border_mm = {}: must be a positive width in mm", a.name, a.border_mm);
-            }
             options.border_width_m = 1e-3 * a.border_mm;
             if fresh {
                 // Cached: only the headline numbers are needed, re-read from disk.
@@ -536,7 +545,7 @@ pub fn analyse_all(p: &Pipeline, dir: &Path, jobs: &[Job], progress: &dyn Progre
             progress.message(&format!("analysis {}: cached ({})", a.name, target.display()));
         } else {
             let runs: Vec<(String, &Analysis)> = results.iter().zip(&inputs).map(|((_, an), j)| (label(j, a.label_key.as_deref()), an)).collect();
-            report::write_overlay(&runs, &target, a.label_key.as_deref().unwrap_or("run"))?;
+            report::write_overlay(&runs, &target, a.label_key.as_deref().unwrap_or("recording"))?;
             std::fs::write(&stamp, &key)?;
         }
         out.insert(a.name.clone(), results);
@@ -828,16 +837,19 @@ pub fn plan(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<String> {
         s.push_str(&format!("[ -f '{}' ] || sonopeen run --preset {}{sets} --quiet --out '{}'\n", j.file.display(), j.preset, j.file.display()));
     }
     for a in &p.analyses {
-        let files: String = p.inputs(a, jobs)?.iter().map(|j| format!(" '{}'", j.file.display())).collect();
+        let inputs = p.inputs(a, jobs)?;
+        let files: String = inputs.iter().map(|j| format!(" '{}'", j.file.display())).collect();
+        let names: String = inputs.iter().map(|j| format!(" --name '{}'", j.name)).collect();
         let label = a.label_key.as_ref().map(|k| format!(" --label-key {k}")).unwrap_or_default();
         let materials = a.materials.as_ref().map(|m| format!(" --materials '{}'", dir.join(m).display())).unwrap_or_default();
         s.push_str(&format!(
-            "sonopeen-analyse report{files}{label}{materials} --dr-mm {} --ring-width-mm {} --border-mm {} --quiet --out '{}'\n",
+            "sonopeen-analyse report{files}{names}{label}{materials} --dr-mm {} --ring-width-mm {} --border-mm {} --quiet --out '{}'\n",
             a.dr_mm,
             a.ring_width_mm,
             a.border_mm,
             dir.join("out").join("analyses").join(&a.name).display()
         ));
     }
+    s.push_str(&format!("sonopeen-pipeline report '{}'\n", dir.display()));
     Ok(s)
 }

@@ -28,6 +28,22 @@ enum Command {
     },
     /// Print the stages as plain commands, for another workflow engine.
     Plan { dir: PathBuf },
+    /// Write the pipeline as a workflow of another engine: `--snakemake OUT` writes
+    /// OUT/Snakefile and OUT/pipeline.json (run it with
+    /// `snakemake -s OUT/Snakefile --profile pipelines/profiles/slurm`, or `…/local`).
+    Export {
+        /// The pipeline's folder (holding pipeline.toml).
+        dir: PathBuf,
+        /// Folder of the Snakemake workflow to write.
+        #[arg(long, value_name = "OUT")]
+        snakemake: PathBuf,
+        /// Folder of the sonopeen binaries the workflow runs (default: this binary's own).
+        #[arg(long, value_name = "DIR")]
+        bin: Option<PathBuf>,
+    },
+    /// Write REPORT.md and out/results.parquet from the analyses already in out/ (the last
+    /// stage of `run`, on its own: a workflow engine's last job).
+    Report { dir: PathBuf },
 }
 
 struct Bar(ProgressBar);
@@ -81,6 +97,48 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             progress.message(&format!("results, a row per run: {}", results.display()));
             progress.0.finish_and_clear();
             println!("pipeline {}: {} runs ({recorded} recorded now), outputs in {}, {:.1} s", p.name, list.len(), dir.join("out").display(), wall);
+            Ok(())
+        }
+        Command::Export { dir, snakemake, bin } => {
+            let started = std::time::Instant::now();
+            let p = Pipeline::load(&dir)?;
+            let list = p.jobs(&dir)?;
+            let bin = match bin {
+                Some(b) => b,
+                None => std::env::current_exe()?.parent().map(PathBuf::from).unwrap_or_default(),
+            };
+            for tool in ["sonopeen", "sonopeen-analyse", "sonopeen-pipeline"] {
+                if !bin.join(tool).is_file() {
+                    eprintln!("warning: {} is not there; the workflow runs the binaries of --bin (or `--config bin=DIR`)", bin.join(tool).display());
+                }
+            }
+            let (snakefile, _) = sonopeen_pipeline::snakemake::export(&p, &dir, &list, &bin, &snakemake)?;
+            println!(
+                "pipeline {}: {} runs, {} analyses exported to {} in {:.2} s; run it with\n  snakemake -s {} --profile pipelines/profiles/local\nor on a Slurm cluster\n  snakemake -s {} --profile pipelines/profiles/slurm",
+                p.name,
+                list.len(),
+                p.analyses.len(),
+                snakemake.display(),
+                started.elapsed().as_secs_f64(),
+                snakefile.display(),
+                snakefile.display()
+            );
+            Ok(())
+        }
+        Command::Report { dir } => {
+            let started = std::time::Instant::now();
+            let p = Pipeline::load(&dir)?;
+            let list = p.jobs(&dir)?;
+            for a in &p.analyses {
+                let summary = dir.join("out").join("analyses").join(&a.name).join("summary.json");
+                if !summary.is_file() {
+                    bail!("analysis {} is not done ({} is missing): `sonopeen-pipeline run {}` does every stage", a.name, summary.display(), dir.display());
+                }
+            }
+            if let Some(path) = write_report(&p, &dir, &list, started.elapsed().as_secs_f64())? {
+                eprintln!("report: {}", path.display());
+            }
+            eprintln!("results, a row per run: {}", write_results(&p, &dir, &list)?.display());
             Ok(())
         }
         Command::Plan { dir } => {

@@ -52,6 +52,10 @@ enum Command {
         /// Label overlays by this configuration key, e.g. restitution.side_wall.c or shot.count.
         #[arg(long, value_name = "KEY")]
         label_key: Option<String>,
+        /// The folder of each recording's outputs under OUT, one per recording in their order
+        /// (default: the file's stem). A pipeline names them by run.
+        #[arg(long = "name", value_name = "NAME")]
+        names: Vec<String>,
         #[command(flatten)]
         window: WindowArgs,
         /// Annulus width of N(R), mm.
@@ -165,9 +169,15 @@ fn name_of(path: &Path) -> String {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Report { files, out, label_key, window, dr_mm, field_bin_mm, z0_mm, r0_mm, map_window, border_mm, snapshot, peening, quiet } => {
+        Command::Report { files, out, label_key, names, window, dr_mm, field_bin_mm, z0_mm, r0_mm, map_window, border_mm, snapshot, peening, quiet } => {
             let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
             bar.set_style(ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {msg}").expect("static template"));
+            if !names.is_empty() && names.len() != files.len() {
+                anyhow::bail!("--name is given {} times for {} recordings: give one per recording, or none", names.len(), files.len());
+            }
+            if let Some(bad) = names.iter().find(|n| n.is_empty() || n.contains(['/', '\\']) || *n == "." || *n == "..") {
+                anyhow::bail!("--name `{bad}`: must be a plain folder name (not empty, no `/`)");
+            }
             let mut analyses = Vec::new();
             for (k, file) in files.iter().enumerate() {
                 let rec = Recording::open(file)?;
@@ -187,7 +197,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 options.border_width_m = 1e-3 * border_mm;
                 options.snapshot_s = snapshot;
                 peening.apply(&mut options)?;
-                let name = name_of(file);
+                let name = names.get(k).cloned().unwrap_or_else(|| name_of(file));
                 let label = match &label_key {
                     Some(key) => format!("{} = {}", key.rsplit('.').next().unwrap_or(key), config_value(&rec, key).with_context(|| format!("{} has no configuration key `{key}`", file.display()))?),
                     None => name.clone(),
