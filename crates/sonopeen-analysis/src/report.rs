@@ -64,25 +64,54 @@ fn field_frame(g: &FieldGrid) -> PolarsResult<DataFrame> {
     ])
 }
 
+/// Every table of one recording's analysis, by the name of its file (without extension):
+/// what [`write_one`] writes as CSV and Parquet, and what the Python package returns.
+pub fn tables(a: &Analysis) -> Result<Vec<(String, DataFrame)>, AnalysisError> {
+    let mut out = vec![
+        ("nr_cover".to_string(), nr_frame(&a.nr_cover)?),
+        ("nr_sonotrode".to_string(), nr_frame(&a.nr_sonotrode)?),
+        ("angle_cover".to_string(), dist_frame("angle_deg", &a.angle_cover)?),
+        ("angle_cover_region_1".to_string(), dist_frame("angle_deg", &a.angle_cover_region_1)?),
+        ("angle_cover_region_2".to_string(), dist_frame("angle_deg", &a.angle_cover_region_2)?),
+        ("vz_cover".to_string(), dist_frame("v_z_m_s", &a.vz_cover)?),
+        ("z_profile".to_string(), field_frame(&a.z_profile)?),
+        ("rz_field".to_string(), field_frame(&a.rz_field)?),
+    ];
+    for c in [&a.coverage_cover, &a.coverage_sonotrode] {
+        let w = c.wall;
+        out.push((format!("coverage_{w}"), c.curve_table()?));
+        out.push((format!("coverage_regions_{w}"), c.regions_table()?));
+        out.push((format!("dose_map_{w}"), c.dose_table()?));
+        out.push((format!("impact_energy_{w}"), dist_frame("normal_energy_mj", &c.energy_mj)?));
+    }
+    for part in &a.parts {
+        out.push((format!("part_{}_triangles", part.name), part.table()?));
+        out.push((format!("part_{}_v_normal", part.name), dist_frame("v_normal_m_s", &part.v_normal)?));
+        out.push((format!("part_{}_angle", part.name), dist_frame("angle_deg", &part.angle)?));
+    }
+    Ok(out)
+}
+
+/// The summary of one recording's analysis (`summary.json`): its label, the headline
+/// numbers, the materials and the coverage of the cover and the sonotrode.
+pub fn summary(a: &Analysis, label: &str) -> serde_json::Value {
+    serde_json::json!({
+        "label": label,
+        "headline": a.headline(),
+        "materials": a.options.materials,
+        "coverage": { "cover": &a.coverage_cover, "sonotrode": &a.coverage_sonotrode },
+    })
+}
+
 /// Writes everything about one recording into `dir`; returns the files written.
 pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, AnalysisError> {
     std::fs::create_dir_all(dir).map_err(|e| AnalysisError::Write { path: dir.into(), why: e.to_string() })?;
     let mut files = Vec::new();
     let p = |name: &str| dir.join(name);
-    table(nr_frame(&a.nr_cover)?, &p("nr_cover"), &mut files)?;
-    table(nr_frame(&a.nr_sonotrode)?, &p("nr_sonotrode"), &mut files)?;
-    table(dist_frame("angle_deg", &a.angle_cover)?, &p("angle_cover"), &mut files)?;
-    table(dist_frame("angle_deg", &a.angle_cover_region_1)?, &p("angle_cover_region_1"), &mut files)?;
-    table(dist_frame("angle_deg", &a.angle_cover_region_2)?, &p("angle_cover_region_2"), &mut files)?;
-    table(dist_frame("v_z_m_s", &a.vz_cover)?, &p("vz_cover"), &mut files)?;
-    table(field_frame(&a.z_profile)?, &p("z_profile"), &mut files)?;
-    table(field_frame(&a.rz_field)?, &p("rz_field"), &mut files)?;
-    let summary = serde_json::json!({
-        "label": label,
-        "headline": a.headline(),
-        "materials": a.options.materials,
-        "coverage": { "cover": &a.coverage_cover, "sonotrode": &a.coverage_sonotrode },
-    });
+    for (name, df) in tables(a)? {
+        table(df, &p(&name), &mut files)?;
+    }
+    let summary = summary(a, label);
     let json = p("summary.json");
     std::fs::write(&json, serde_json::to_string_pretty(&summary).expect("serialisable") + "\n")
         .map_err(|e| AnalysisError::Write { path: json.clone(), why: e.to_string() })?;
@@ -155,9 +184,6 @@ pub fn write_one(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBuf>, 
     }
     for part in &a.parts {
         let stem = |what: &str| p(&format!("part_{}_{what}", part.name));
-        table(part.table()?, &stem("triangles"), &mut files)?;
-        table(dist_frame("v_normal_m_s", &part.v_normal)?, &stem("v_normal"), &mut files)?;
-        table(dist_frame("angle_deg", &part.angle)?, &stem("angle"), &mut files)?;
         let vtk = stem("impacts").with_extension("vtk");
         part.write_vtk(&vtk)?;
         files.push(vtk);
@@ -229,16 +255,12 @@ fn time_text(t: Option<f64>, extrapolated: bool) -> String {
     }
 }
 
-/// The coverage of one surface: tables (curve, regions, dose map, energy), figures (the
-/// coverage curve with the Avrami estimate, maps at several times, t98 per ring, the dose
-/// map, the energy distribution).
+/// The figures of one surface's coverage (its tables are in [`tables`]): the coverage curve
+/// with the Avrami estimate, maps at several times, t98 per ring, the dose map, the energy
+/// distribution.
 fn write_coverage(c: &crate::coverage::SurfaceCoverage, label: &str, dir: &Path, files: &mut Vec<PathBuf>) -> Result<(), AnalysisError> {
     let w = c.wall;
     let p = |name: &str| dir.join(format!("{name}_{w}"));
-    table(c.curve_table()?, &p("coverage"), files)?;
-    table(c.regions_table()?, &p("coverage_regions"), files)?;
-    table(c.dose_table()?, &p("dose_map"), files)?;
-    table(dist_frame("normal_energy_mj", &c.energy_mj)?, &p("impact_energy"), files)?;
     let mut series = Vec::new();
     for (k, name) in crate::coverage::CURVE_REGIONS.iter().enumerate() {
         let region = &c.regions[k];
