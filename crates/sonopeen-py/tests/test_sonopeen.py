@@ -139,18 +139,22 @@ def test_bad_paths_cut_off_files_and_bad_options_raise_clear_exceptions(short, t
 
 def test_a_streamed_replay_of_ten_million_events_stays_under_200_mb(tmp_path):
     big = tmp_path / "big.mcap"
-    # Table 1, N = 1000: about 1.35 × 10⁵ events per simulated second.
+    # Table 1, N = 1000: about 1.35 × 10⁵ events per simulated second. The replay runs in a
+    # fresh interpreter, so that only its own memory counts.
     sonopeen.run("table1-n1000", set={"run.warmup_s": 0.0}, duration=80.0, out=big, progress=False)
     probe = textwrap.dedent(
         f"""
-        import resource, sonopeen
+        import sonopeen
         n = 0
         last = -1.0
         for batch in sonopeen.open({str(big)!r}).events(batch=1 << 16):
             assert batch["time_s"][0] >= last
             last = batch["time_s"][-1]
             n += batch.height
-        print(n, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)
+        # The peak resident set of this process's own memory map (VmHWM): ru_maxrss would
+        # also count the forked copy of the test process before its exec.
+        hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+        print(n, hwm // 1024)
         """
     )
     out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True).stdout.split()
