@@ -829,12 +829,21 @@ pub fn write_results(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<P
     Ok(path)
 }
 
-/// The stages as plain shell commands.
+/// The stages as plain shell commands: each run recorded (or continued) into its partial
+/// file and moved into place when complete, each analysis, the report.
 pub fn plan(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<String> {
     let mut s = String::from("set -e\n");
     for j in jobs {
+        // As the runner: into `<file>.partial`, continued if an interrupted command left
+        // one, and moved into place only when complete, so that `[ -f file ]` means done.
+        // Plain `if`s, so that under `set -e` a failed or interrupted run stops the script.
         let sets: String = j.set.iter().map(|x| format!(" --set '{x}'")).collect();
-        s.push_str(&format!("[ -f '{}' ] || sonopeen run --preset {}{sets} --quiet --out '{}'\n", j.file.display(), j.preset, j.file.display()));
+        let (file, partial) = (j.file.display(), j.file.with_extension("mcap.partial"));
+        let partial = partial.display();
+        s.push_str(&format!(
+            "if [ ! -f '{file}' ]; then if [ -f '{partial}' ]; then sonopeen run --resume '{partial}' --quiet; else sonopeen run --preset {}{sets} --quiet --out '{partial}'; fi; mv '{partial}' '{file}'; fi\n",
+            j.preset
+        ));
     }
     for a in &p.analyses {
         let inputs = p.inputs(a, jobs)?;

@@ -86,6 +86,13 @@ fn sweeps_expand_and_runs_are_cached_by_configuration_hash() {
     // The same stages as plain commands.
     let script = plan(&p, &d, &jobs).unwrap();
     assert!(script.contains("sonopeen run --preset sec3.1-cw0.60 --set 'run.warmup_s=0.1'"));
+    let first = &jobs[0].file;
+    let partial = first.with_extension("mcap.partial");
+    assert!(
+        script.contains(&format!("if [ ! -f '{}' ]; then if [ -f '{}' ]; then sonopeen run --resume '{}' --quiet; else ", first.display(), partial.display(), partial.display()))
+            && script.contains(&format!("--out '{}'; fi; mv '{}' '{}'; fi", partial.display(), partial.display(), first.display())),
+        "a run goes to its partial file and is moved into place when complete:\n{script}"
+    );
     assert!(script.contains("sonopeen-analyse report") && script.contains("--label-key restitution.side_wall.c"));
     assert!(script.contains("--name 'cw-c-1.0' --name 'cw-c-0.2'"), "the plan names the analyses' folders by run, as the runner does");
     assert!(script.ends_with(&format!("sonopeen-pipeline report '{}'\n", d.display())));
