@@ -106,6 +106,24 @@ pub struct AnalysisSpec {
 }
 
 impl AnalysisSpec {
+    /// The options `sonopeen-analyse report` takes for this analysis after its recordings
+    /// (the runner's own), its materials file relative to `base` (the pipeline's folder, or
+    /// nothing for a command run in it): what `plan` prints and the Snakemake export runs.
+    pub fn report_args(&self, base: &Path) -> Vec<String> {
+        let mut args = Vec::new();
+        if let Some(k) = &self.label_key {
+            args.extend(["--label-key".to_string(), k.clone()]);
+        }
+        if let Some(m) = &self.materials {
+            args.extend(["--materials".to_string(), base.join(m).to_string_lossy().into_owned()]);
+        }
+        for (flag, v) in [("--dr-mm", self.dr_mm), ("--ring-width-mm", self.ring_width_mm), ("--border-mm", self.border_mm)] {
+            args.extend([flag.to_string(), v.to_string()]);
+        }
+        args.push("--quiet".to_string());
+        args
+    }
+
     /// Errors naming the field of an analysis whose options cannot be used.
     pub fn validate(&self) -> anyhow::Result<()> {
         for (field, v) in [("dr_mm", self.dr_mm), ("ring_width_mm", self.ring_width_mm), ("border_mm", self.border_mm)] {
@@ -829,6 +847,15 @@ pub fn write_results(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<P
     Ok(path)
 }
 
+/// A word for the shell: as it is when it holds nothing the shell reads, else single-quoted.
+fn shell_word(x: &str) -> String {
+    if !x.is_empty() && x.chars().all(|c| c.is_ascii_alphanumeric() || "-_.,/=:+".contains(c)) {
+        x.to_string()
+    } else {
+        format!("'{}'", x.replace('\'', "'\\''"))
+    }
+}
+
 /// The stages as plain shell commands: each run recorded (or continued) into its partial
 /// file and moved into place when complete, each analysis, the report.
 pub fn plan(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<String> {
@@ -849,15 +876,8 @@ pub fn plan(p: &Pipeline, dir: &Path, jobs: &[Job]) -> anyhow::Result<String> {
         let inputs = p.inputs(a, jobs)?;
         let files: String = inputs.iter().map(|j| format!(" '{}'", j.file.display())).collect();
         let names: String = inputs.iter().map(|j| format!(" --name '{}'", j.name)).collect();
-        let label = a.label_key.as_ref().map(|k| format!(" --label-key {k}")).unwrap_or_default();
-        let materials = a.materials.as_ref().map(|m| format!(" --materials '{}'", dir.join(m).display())).unwrap_or_default();
-        s.push_str(&format!(
-            "sonopeen-analyse report{files}{names}{label}{materials} --dr-mm {} --ring-width-mm {} --border-mm {} --quiet --out '{}'\n",
-            a.dr_mm,
-            a.ring_width_mm,
-            a.border_mm,
-            dir.join("out").join("analyses").join(&a.name).display()
-        ));
+        let options: String = a.report_args(dir).iter().map(|x| format!(" {}", shell_word(x))).collect();
+        s.push_str(&format!("sonopeen-analyse report{files}{names}{options} --out '{}'\n", dir.join("out").join("analyses").join(&a.name).display()));
     }
     s.push_str(&format!("sonopeen-pipeline report '{}'\n", dir.display()));
     Ok(s)

@@ -17,7 +17,7 @@
 //!
 //! A recording that exists is an output Snakemake has, so it is not redone.
 
-use crate::{AnalysisSpec, Job, Pipeline};
+use crate::{Job, Pipeline};
 use anyhow::Context;
 use serde::Serialize;
 use sonopeen_engine::{Config, Estimate};
@@ -106,27 +106,6 @@ fn run_path(j: &Job) -> String {
     format!("out/runs/{}", j.file.file_name().expect("a recording's file").to_string_lossy())
 }
 
-/// The options `sonopeen-analyse report` takes for an analysis, the pipeline's own.
-fn analysis_args(a: &AnalysisSpec) -> Vec<String> {
-    let mut args = Vec::new();
-    if let Some(k) = &a.label_key {
-        args.extend(["--label-key".to_string(), k.clone()]);
-    }
-    if let Some(m) = &a.materials {
-        args.extend(["--materials".to_string(), m.to_string_lossy().into_owned()]);
-    }
-    args.extend([
-        "--dr-mm".to_string(),
-        a.dr_mm.to_string(),
-        "--ring-width-mm".to_string(),
-        a.ring_width_mm.to_string(),
-        "--border-mm".to_string(),
-        a.border_mm.to_string(),
-        "--quiet".to_string(),
-    ]);
-    args
-}
-
 /// The fixed Snakefile: everything that varies is in pipeline.json.
 const SNAKEFILE: &str = include_str!("Snakefile");
 
@@ -150,7 +129,7 @@ pub fn export(p: &Pipeline, dir: &Path, jobs: &[Job], bin: &Path, out: &Path) ->
             AnalysisEntry {
                 inputs: inputs.iter().map(|j| run_path(j)).collect(),
                 names: inputs.iter().map(|j| j.name.clone()).collect(),
-                args: analysis_args(a),
+                args: a.report_args(Path::new("")),
                 resources: analysis_resources(&configs),
             },
         );
