@@ -23,6 +23,10 @@ pub struct BenchArgs {
     /// recording, bytes per collision) and replay speed, over this many simulated seconds.
     #[arg(long, value_name = "SECONDS")]
     recording: Option<f64>,
+    /// Run only the workload of this name (e.g. "chamber table1-n1000"), or those whose
+    /// name contains this text (e.g. "N=4000"), to time or profile them alone.
+    #[arg(long, value_name = "TEXT")]
+    only: Option<String>,
 }
 
 fn box_config(count: u32, packing_fraction: f64) -> anyhow::Result<sonopeen_engine::Config> {
@@ -101,7 +105,20 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         return bench_recording(seconds);
     }
     println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
+    const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
+    // A workload's exact name picks it alone; other text, every workload whose name holds it.
+    let exact = args.only.as_deref().is_some_and(|only| {
+        only == "periodic box N=4000 phi=0.30"
+            || only == "periodic box N=4000 phi=0.45"
+            || only == "periodic box N=108000 phi=0.30"
+            || CHAMBERS.iter().any(|c| only == format!("chamber {c}"))
+    });
+    let wanted = |name: &str| args.only.as_deref().is_none_or(|only| if exact { name == only } else { name.contains(only) });
     for (count, phi) in [(4000, 0.30), (4000, 0.45), (108_000, 0.30)] {
+        let name = format!("periodic box N={count} phi={phi:.2}");
+        if !wanted(&name) {
+            continue;
+        }
         let cfg = box_config(count, phi)?;
         let mut sim = Simulation::new(&cfg)?;
         // Melt the fcc start: 50 collisions per sphere.
@@ -113,7 +130,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         let n = sim.counters().total();
         println!(
             "{:<34} {:>12} {:>10.3} {:>16.0} {:>18}",
-            format!("periodic box N={count} phi={phi:.2}"),
+            name,
             n,
             wall,
             n as f64 / wall,
@@ -127,7 +144,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         );
     }
     let mut plain = None;
-    for preset in ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"] {
+    for preset in CHAMBERS {
+        // The pin's ratio needs the plain chamber's rate.
+        if !wanted(&format!("chamber {preset}")) && !(preset == "table1-n1000" && wanted("chamber table1-n1000-pin")) {
+            continue;
+        }
         let cfg = sonopeen_config::load(sonopeen_config::Source::Preset(preset), &[])?;
         let mut sim = Simulation::new(&cfg)?;
         sim.run_until(cfg.run.warmup_s, &mut ())?;
@@ -146,10 +167,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             format!("{:.3e}", n as f64 / args.chamber_seconds)
         );
         println!(
-            "    crossings {} stale {} regularised {} -> projected wall time for the paper's 26 s: {:.1} s",
+            "    crossings {} stale {} regularised {} captures {} -> projected wall time for the paper's 26 s: {:.1} s",
             c.crossings,
             c.stale,
             c.regularised,
+            c.captures,
             wall / args.chamber_seconds * 26.0
         );
         let rate = n as f64 / wall;

@@ -7,20 +7,25 @@
 //! allocation and no stale entries to skip. Nodes store the time next to the index, so
 //! each level costs one comparison of adjacent memory rather than two indirect loads.
 //!
-//! Ties are broken by the smaller particle index, which makes the order of simultaneous
-//! events, and so the whole trajectory, deterministic.
+//! Ties are broken by the smaller *identity* of the particle (its index in the
+//! configuration), which makes the order of simultaneous events, and so the whole
+//! trajectory, deterministic, whatever order the engine keeps the particles in memory
+//! (leaf i is the particle in slot i, which renumbering changes; its identity does not).
 
 #[derive(Clone, Copy, Debug)]
 struct Entry {
     time: f64,
+    /// The leaf: where the particle is held now.
     index: u32,
+    /// The particle's identity, which breaks ties (it fills the padding of the entry).
+    id: u32,
 }
 
 impl Entry {
-    /// Whether `self` fires before `other` (earlier time, then smaller index).
+    /// Whether `self` fires before `other` (earlier time, then smaller identity).
     #[inline(always)]
     fn before(self, other: Entry) -> bool {
-        self.time < other.time || (self.time == other.time && self.index < other.index)
+        self.time < other.time || (self.time == other.time && self.id < other.id)
     }
 }
 
@@ -34,12 +39,18 @@ pub struct Calendar {
 }
 
 impl Calendar {
-    /// A calendar for `n` particles, every time initially +∞.
+    /// A calendar for `n` particles, every time initially +∞, particle i in leaf i.
     pub fn new(n: usize) -> Calendar {
+        Calendar::from_leaves(n, |i| (f64::INFINITY, i as u32))
+    }
+
+    /// A calendar whose leaf i holds `leaf(i)`: (time, identity).
+    pub fn from_leaves(n: usize, leaf: impl Fn(usize) -> (f64, u32)) -> Calendar {
         let leaves = n.max(1).next_power_of_two();
-        let mut node = vec![Entry { time: f64::INFINITY, index: 0 }; 2 * leaves];
+        let mut node = vec![Entry { time: f64::INFINITY, index: 0, id: u32::MAX }; 2 * leaves];
         for i in 0..leaves {
-            node[leaves + i].index = i as u32;
+            let (time, id) = if i < n { leaf(i) } else { (f64::INFINITY, u32::MAX) };
+            node[leaves + i] = Entry { time, index: i as u32, id };
         }
         for n in (1..leaves).rev() {
             let (l, r) = (node[2 * n], node[2 * n + 1]);
@@ -48,11 +59,11 @@ impl Calendar {
         Calendar { leaves, node }
     }
 
-    /// Sets particle i's event time.
+    /// Sets the event time of the particle in leaf i, whose identity is `id`.
     #[inline]
-    pub fn set(&mut self, i: usize, t: f64) {
+    pub fn set(&mut self, i: usize, id: u32, t: f64) {
         let mut n = self.leaves + i;
-        let mut win = Entry { time: t, index: i as u32 };
+        let mut win = Entry { time: t, index: i as u32, id };
         self.node[n] = win;
         while n > 1 {
             let sibling = self.node[n ^ 1];
@@ -69,14 +80,14 @@ impl Calendar {
         }
     }
 
-    /// The particle whose event fires next, and its time.
+    /// The leaf whose event fires next, and its time.
     #[inline]
     pub fn next(&self) -> (usize, f64) {
         let e = self.node[1];
         (e.index as usize, e.time)
     }
 
-    /// Particle i's event time.
+    /// The event time in leaf i.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
         self.node[self.leaves + i].time
@@ -91,7 +102,12 @@ mod tests {
     #[test]
     fn root_is_always_the_minimum() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let n = 37;
+        for n in [1, 3, 4, 5, 16, 37, 70] {
+            replay(&mut rng, n);
+        }
+    }
+
+    fn replay(rng: &mut rand_chacha::ChaCha8Rng, n: usize) {
         let mut cal = Calendar::new(n);
         let mut t = vec![f64::INFINITY; n];
         for _ in 0..20_000 {
@@ -103,13 +119,14 @@ mod tests {
                 rng.random_range(0..50) as f64
             };
             t[i] = v;
-            cal.set(i, v);
+            // Identities in the reverse order of the leaves.
+            cal.set(i, (n - 1 - i) as u32, v);
             let (j, tj) = cal.next();
             let m = t.iter().cloned().fold(f64::INFINITY, f64::min);
             assert_eq!(tj, m);
             assert_eq!(cal.time(i), v);
             if m.is_finite() {
-                assert_eq!(t.iter().position(|&x| x == m).unwrap(), j, "ties go to the smaller index");
+                assert_eq!(t.iter().rposition(|&x| x == m).unwrap(), j, "ties go to the smaller identity");
             }
         }
     }

@@ -26,9 +26,15 @@ pub struct Grid {
     pub periodic: bool,
     /// Slots per cell.
     cap: usize,
-    /// `members[cell * cap ..][..count[cell]]` are the spheres in `cell`.
-    members: Vec<u32>,
-    count: Vec<u32>,
+    /// One record of `cap + 1` words per cell: its count, then its spheres
+    /// (`list[cell * (cap + 1) + 1..][..count]`). Count and members share a cache line,
+    /// and two cells fit in one, so a row of the stencil costs two lines, not four.
+    list: Vec<u32>,
+    /// Whether each cell holds a sphere, one byte a cell: a scan tests this first, from
+    /// memory small enough to stay in L1 (7 kB for the Table 1 chamber, whose records take
+    /// 240 kB), and reads the record only of a cell that is occupied. Most of a chamber's
+    /// cells are empty.
+    occupied: Vec<bool>,
     /// Each sphere's slot within its cell.
     slot: Vec<u32>,
 }
@@ -45,29 +51,41 @@ impl Grid {
         let cells = (n[0] * n[1] * n[2]) as usize;
         // Centres at least σ apart in a w × w × w cell: at most ~√2 (w/σ + 1)³ of them
         // (the fcc packing density applied to the cell grown by σ/2 on every side).
+        // That bound (12 for cells of σ) is rarely approached in a fluid, so a record starts
+        // at 32 bytes (7 slots) and grows only if a cell ever overflows.
         let ratio = width.iter().cloned().fold(0.0, f64::max) / min_width;
-        let cap = ((std::f64::consts::SQRT_2 * (ratio + 1.0).powi(3)).ceil() as usize).clamp(4, particles.max(4));
+        let cap = ((std::f64::consts::SQRT_2 * (ratio + 1.0).powi(3)).ceil() as usize).clamp(4, particles.max(4)).min(7);
         Grid {
             n,
             origin,
             width,
             periodic,
             cap,
-            members: vec![NIL; cells * cap],
-            count: vec![0; cells],
+            list: Self::empty_list(cells, cap),
+            occupied: vec![false; cells],
             slot: vec![0; particles],
         }
     }
 
-    /// Doubles the slots per cell (only reached if overlapping spheres pile up in a cell).
-    fn grow(&mut self) {
-        let cap = 2 * self.cap;
-        let mut members = vec![NIL; self.count.len() * cap];
-        for c in 0..self.count.len() {
-            let n = self.count[c] as usize;
-            members[c * cap..c * cap + n].copy_from_slice(&self.members[c * self.cap..c * self.cap + n]);
+    /// Every cell empty: counts 0, slots NIL.
+    fn empty_list(cells: usize, cap: usize) -> Vec<u32> {
+        let mut list = vec![NIL; cells * (cap + 1)];
+        for c in 0..cells {
+            list[c * (cap + 1)] = 0;
         }
-        self.members = members;
+        list
+    }
+
+    /// Doubles the record of every cell (reached only when a cell overflows).
+    fn grow(&mut self) {
+        let (old, cap) = (self.cap + 1, 2 * (self.cap + 1) - 1);
+        let cells = self.cells();
+        let mut list = Self::empty_list(cells, cap);
+        for c in 0..cells {
+            let n = self.list[c * old] as usize;
+            list[c * (cap + 1)..c * (cap + 1) + 1 + n].copy_from_slice(&self.list[c * old..c * old + 1 + n]);
+        }
+        self.list = list;
         self.cap = cap;
     }
 
@@ -145,29 +163,50 @@ impl Grid {
     }
 
     pub fn insert(&mut self, cell: usize, p: u32) {
-        if self.count[cell] as usize == self.cap {
+        if self.list[cell * (self.cap + 1)] as usize == self.cap {
             self.grow();
         }
-        let k = self.count[cell];
-        self.members[cell * self.cap + k as usize] = p;
+        let base = cell * (self.cap + 1);
+        let k = self.list[base];
+        self.list[base + 1 + k as usize] = p;
         self.slot[p as usize] = k;
-        self.count[cell] = k + 1;
+        self.list[base] = k + 1;
+        self.occupied[cell] = true;
     }
 
     pub fn remove(&mut self, cell: usize, p: u32) {
+        let base = cell * (self.cap + 1);
         let k = self.slot[p as usize] as usize;
-        let last = self.count[cell] as usize - 1;
-        let moved = self.members[cell * self.cap + last];
-        self.members[cell * self.cap + k] = moved;
+        let last = self.list[base] as usize - 1;
+        let moved = self.list[base + 1 + last];
+        self.list[base + 1 + k] = moved;
         self.slot[moved as usize] = k as u32;
-        self.members[cell * self.cap + last] = NIL;
-        self.count[cell] = last as u32;
+        self.list[base + 1 + last] = NIL;
+        self.list[base] = last as u32;
+        self.occupied[cell] = last > 0;
+    }
+
+    /// Number of cells.
+    pub fn cells(&self) -> usize {
+        self.list.len() / (self.cap + 1)
+    }
+
+    /// Empties one cell (its slots keep stale values, which no one reads).
+    pub fn empty(&mut self, cell: usize) {
+        self.list[cell * (self.cap + 1)] = 0;
+        self.occupied[cell] = false;
+    }
+
+    /// Whether a cell holds any sphere.
+    #[inline(always)]
+    pub fn is_occupied(&self, cell: usize) -> bool {
+        self.occupied[cell]
     }
 
     /// The spheres in a cell.
     #[inline(always)]
     pub fn members(&self, cell: usize) -> &[u32] {
-        let start = cell * self.cap;
-        &self.members[start..start + self.count[cell] as usize]
+        let base = cell * (self.cap + 1);
+        &self.list[base + 1..base + 1 + self.list[base] as usize]
     }
 }

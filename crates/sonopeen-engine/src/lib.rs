@@ -55,6 +55,7 @@ pub mod estimate;
 pub mod event;
 pub mod init;
 pub mod math;
+pub mod pairs;
 pub mod parts;
 pub mod sim;
 pub mod sonotrode;

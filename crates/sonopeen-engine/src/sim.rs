@@ -42,7 +42,8 @@ use crate::cells::Grid;
 use crate::config::{Config, ConfigError, Domain, Surface};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
-use crate::math::{dot, first_entry, flight, free_flight, sub};
+use crate::math::{dot, first_entry, flight, sub};
+use crate::pairs::{Batch, Probe};
 use crate::parts::{Features, NO_FACE};
 use sonopeen_geometry::Parabola;
 use crate::sonotrode::{Plate, Vertical};
@@ -226,6 +227,11 @@ fn wall_rule(v: [f64; 3], n: [f64; 3], vn: f64, c: f64, ct: f64) -> [f64; 3] {
     out
 }
 
+/// Calendar events per sphere between two renumberings ([`Simulation::renumber`]): by then
+/// the spheres of a cell have mostly been replaced, and the renumbering (≈ 0.1 µs a sphere)
+/// costs under 1 % of the events' time.
+const RENUMBER_EVENTS_PER_SPHERE: u64 = 8;
+
 /// Consecutive events at one instant after which a run is declared stalled.
 const STALL_LIMIT: u32 = 1_000_000;
 
@@ -277,6 +283,17 @@ pub struct Simulation {
     stall: (f64, u32),
     /// Where sliding-pair searches start at the earliest: −∞, except while re-checking.
     search_from: f64,
+    /// Scratch columns for the batched pair tests ([`crate::pairs`]), kept here so that a
+    /// prediction does not clear 4.6 kB of stack; taken out while a scan runs.
+    batch: Option<Box<Batch>>,
+    /// Each slot's sphere: its index in the configuration, by which it is reported, saved
+    /// and ordered in ties. The spheres are kept in memory in the order of their cells
+    /// ([`Simulation::renumber`]), so that a scan reads its neighbours from nearby memory.
+    id: Vec<u32>,
+    /// Each sphere's slot, by its index in the configuration (the inverse of `id`).
+    pos: Vec<u32>,
+    /// Calendar events processed since the last renumbering.
+    since_renumber: u64,
 }
 
 impl Simulation {
@@ -381,6 +398,10 @@ impl Simulation {
             counters: Counters::default(),
             stall: (f64::NAN, 0),
             search_from: f64::NEG_INFINITY,
+            batch: Some(Box::default()),
+            id: (0..n as u32).collect(),
+            pos: (0..n as u32).collect(),
+            since_renumber: 0,
         };
         let cavity = config.domain.cavity();
         if !config.parts.is_empty() || cavity.is_some() {
@@ -414,10 +435,64 @@ impl Simulation {
             sim.ucell.push(c);
             sim.last.push(s.last_collision);
         }
+        sim.renumber();
         for i in 0..n {
             sim.predict(i);
         }
         sim
+    }
+
+    /// Renumbers the slots in the order of the cells (row by row, and within a cell in its
+    /// list's order), so that the spheres a prediction scans lie together in memory. At
+    /// N = 10⁵ a scan's neighbours would otherwise come from a hundred scattered cache lines
+    /// (the renumbering that Smallenburg 2022 and Donev et al. 2005 recommend).
+    ///
+    /// It changes no event: predictions are pure functions of the lazy states, each
+    /// prediction kept is carried over with its partner's new slot, the calendar orders ties
+    /// by identity rather than slot, and so do scans ([`Simulation::fold`]).
+    fn renumber(&mut self) {
+        let n = self.p.len();
+        // order[new] = old slot.
+        let mut order = Vec::with_capacity(n);
+        for cell in 0..self.grid.cells() {
+            order.extend_from_slice(self.grid.members(cell));
+        }
+        debug_assert_eq!(order.len(), n);
+        let mut new_of = vec![0u32; n];
+        for (new, &old) in order.iter().enumerate() {
+            new_of[old as usize] = new as u32;
+        }
+        fn permute<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            *v = order.iter().map(|&o| v[o as usize]).collect();
+        }
+        let times: Vec<f64> = order.iter().map(|&o| self.cal.time(o as usize)).collect();
+        permute(&mut self.p, &order);
+        permute(&mut self.sliding, &order);
+        permute(&mut self.resting, &order);
+        permute(&mut self.support, &order);
+        permute(&mut self.held_on, &order);
+        permute(&mut self.ucell, &order);
+        permute(&mut self.last, &order);
+        permute(&mut self.slot, &order);
+        permute(&mut self.id, &order);
+        for s in &mut self.slot {
+            // Sphere partners are slots; the codes of walls and features lie above them.
+            if (s.partner as usize) < n {
+                s.partner = new_of[s.partner as usize];
+            }
+        }
+        for (new, &id) in self.id.iter().enumerate() {
+            self.pos[id as usize] = new as u32;
+        }
+        // Empty only the occupied cells: a chamber has several times more cells than spheres.
+        for i in 0..n {
+            self.grid.empty(self.p[i].cell as usize);
+        }
+        for i in 0..n {
+            self.grid.insert(self.p[i].cell as usize, i as u32);
+        }
+        self.cal = Calendar::from_leaves(n, |i| (times[i], self.id[i]));
+        self.since_renumber = 0;
     }
 
     /// The configuration this simulation runs.
@@ -476,7 +551,12 @@ impl Simulation {
 
     /// Sphere i's state at time t ≥ its time stamp.
     pub fn state(&self, i: usize, t: f64) -> State {
-        let (r, v) = self.at(i, t);
+        self.state_of(self.pos[i] as usize, t)
+    }
+
+    /// The state at t of the sphere in slot s.
+    fn state_of(&self, s: usize, t: f64) -> State {
+        let (r, v) = self.at(s, t);
         State { r, v }
     }
 
@@ -527,7 +607,7 @@ impl Simulation {
 
     /// Whether sphere i rests on the static floor now.
     pub fn is_resting(&self, i: usize) -> bool {
-        self.resting[i]
+        self.resting[self.pos[i] as usize]
     }
 
     /// The radius of the circle sphere i slides on, if it slides.
@@ -538,7 +618,7 @@ impl Simulation {
 
     /// Whether sphere i slides on the side wall now.
     pub fn is_sliding(&self, i: usize) -> bool {
-        self.sliding[i]
+        self.sliding[self.pos[i] as usize]
     }
 
     /// Every sphere's state at the current time.
@@ -548,18 +628,16 @@ impl Simulation {
 
     /// The lazy states as held: a keyframe.
     pub fn lazy_states(&self) -> Vec<LazyState> {
-        self.p
+        // In the configuration's order, whatever the slots' order.
+        self.pos
             .iter()
-            .zip(&self.last)
-            .zip(&self.sliding)
-            .zip(&self.resting)
-            .enumerate()
-            .map(|(i, (((p, &last), &sliding), &resting))| {
+            .map(|&s| {
+                let (i, p) = (s as usize, &self.p[s as usize]);
                 let support = (self.held_on[i] != NO_FACE).then(|| {
                     let (_, part, triangle) = self.features.owner(self.held_on[i]);
                     [part, triangle]
                 });
-                LazyState { r: p.r, v: p.v, t: p.t, last_collision: last, sliding, resting, support }
+                LazyState { r: p.r, v: p.v, t: p.t, last_collision: self.last[i], sliding: self.sliding[i], resting: self.resting[i], support }
             })
             .collect()
     }
@@ -584,7 +662,7 @@ impl Simulation {
         let t = self.time;
         let mut worst: f64 = 0.0;
         for i in 0..self.p.len() {
-            let si = self.state(i, t);
+            let si = self.state_of(i, t);
             if let Walls::Chamber { rw2, cover_z } = self.walls {
                 let rho = (si.r[0] * si.r[0] + si.r[1] * si.r[1]).sqrt();
                 worst = worst.max((rho - rw2.sqrt()) / sigma);
@@ -607,7 +685,7 @@ impl Simulation {
                         let Some(cell) = self.grid.index([c[0] + dx, c[1] + dy, c[2] + dz]) else { continue };
                         for &k in self.grid.members(cell) {
                             if k as usize > i {
-                                let sk = self.state(k as usize, t);
+                                let sk = self.state_of(k as usize, t);
                                 let mut d = sub(sk.r, si.r);
                                 self.min_image(&mut d);
                                 worst = worst.max((sigma - dot(d, d).sqrt()) / sigma);
@@ -634,6 +712,9 @@ impl Simulation {
     pub fn run_until_at_most<S: EventSink + ?Sized>(&mut self, t_end: f64, max_events: u64, sink: &mut S) -> Result<bool, EngineError> {
         let mut budget = max_events;
         loop {
+            if self.since_renumber >= RENUMBER_EVENTS_PER_SPHERE * self.p.len() as u64 {
+                self.renumber();
+            }
             let (i, t) = self.cal.next();
             if !(t <= t_end) {
                 break;
@@ -642,10 +723,11 @@ impl Simulation {
                 return Ok(false);
             }
             budget -= 1;
+            self.since_renumber += 1;
             if t == self.stall.0 {
                 self.stall.1 += 1;
                 if self.stall.1 > STALL_LIMIT {
-                    return Err(EngineError::Stalled { time: t, sphere: i as u32 });
+                    return Err(EngineError::Stalled { time: t, sphere: self.id[i] });
                 }
             } else {
                 self.stall = (t, 0);
@@ -678,43 +760,33 @@ impl Simulation {
     /// |d / L| < 2⁵¹) instead of calling libm's `round`.
     #[inline(always)]
     fn min_image(&self, d: &mut [f64; 3]) {
-        const MAGIC: f64 = 6_755_399_441_055_744.0;
-        if let Walls::Box { side, inv_side: inv } = self.walls {
+        if let Walls::Box { side, inv_side } = self.walls {
             for x in d.iter_mut() {
-                let m = (*x * inv + MAGIC) - MAGIC;
-                *x -= side * m;
+                *x = crate::pairs::min_image(*x, side, inv_side);
             }
         }
     }
 
+    /// Sphere i's lazy state, as [`crate::pairs`] takes it, under gravity `g` (g, or 0 for
+    /// a sphere the floor holds).
+    #[inline(always)]
+    fn probe(&self, i: usize, g: f64) -> Probe {
+        let p = &self.p[i];
+        let (side, inv_side) = match self.walls {
+            Walls::Box { side, inv_side } => (side, inv_side),
+            Walls::Chamber { .. } | Walls::Floor => (0.0, 0.0),
+        };
+        Probe { r: p.r, v: p.v, t: p.t, g, sigma2: self.sigma2, side, inv_side }
+    }
+
     /// Time at which spheres i and k, on their current flights under the same gravity `g`
-    /// (g, or 0 for two held by the floor), first touch while approaching: the gap
-    /// |d + v τ|² − σ² with d = r_k − r_i and v = v_k − v_i, solved from the later of their
-    /// two time stamps. Symmetric in i and k to the last bit.
-    ///
-    /// With f(τ) = c + 2bτ + aτ² (c = d² − σ², b = d·v, a = v²), contact needs b < 0 and a
-    /// non-negative reduced discriminant b² − ac, and comes first at τ = c / (−b + √(b² − ac)),
-    /// the cancellation-free form of the smaller root; an overlapping pair (c ≤ 0) that
-    /// approaches collides at once (τ = 0). This is [`first_entry`] for a convex gap,
-    /// written without branches: half of all candidate pairs recede, a coin toss that a
-    /// branch predictor loses, and this loop is the engine's hottest.
+    /// (g, or 0 for two held by the floor), first touch while approaching
+    /// ([`crate::pairs::pair_time`]). Symmetric in i and k to the last bit.
     #[inline(always)]
     fn pair_time(&self, i: usize, k: usize, g: f64) -> f64 {
-        let (pi, pk) = (&self.p[i], &self.p[k]);
         debug_assert!(!self.sliding[i] && !self.sliding[k]);
-        let tr = if pi.t > pk.t { pi.t } else { pk.t };
-        let (ri, vi) = free_flight(pi.r, pi.v, g, tr - pi.t);
-        let (rk, vk) = free_flight(pk.r, pk.v, g, tr - pk.t);
-        let mut d = sub(rk, ri);
-        self.min_image(&mut d);
-        let v = sub(vk, vi);
-        let b = dot(d, v);
-        let c = dot(d, d) - self.sigma2;
-        let a = dot(v, v);
-        let disc = b * b - a * c;
-        let tau = c / (disc.max(0.0).sqrt() - b);
-        let tau = if c <= 0.0 { 0.0 } else { tau };
-        if b < 0.0 && disc >= 0.0 { tr + tau } else { f64::INFINITY }
+        let pk = &self.p[k];
+        crate::pairs::pair_time(&self.probe(i, g), pk.r, pk.v, pk.t)
     }
 
     /// First contact, before `t_end`, of spheres i and k when at least one slides on the
@@ -807,6 +879,37 @@ impl Simulation {
         (best.0, best.1, 0)
     }
 
+    /// [`Simulation::wall_time`] without the sonotrode, for a free sphere.
+    #[inline]
+    fn cylinder_walls(&self, i: usize) -> (f64, u32, u32) {
+        match self.walls {
+            Walls::Chamber { rw2, cover_z } => {
+                let (t, wall) = self.cylinder_time(i, rw2, cover_z);
+                (t, wall, 0)
+            }
+            Walls::Box { .. } | Walls::Floor => (f64::INFINITY, NO_PARTNER, 0),
+        }
+    }
+
+    /// Folds a free sphere's sonotrode contact into `best`, as if it had come right after
+    /// the cylinder's walls: it keeps a tie against those, and wins one against a sphere.
+    #[inline]
+    fn plate_after(&self, i: usize, best: &mut (f64, u32, u32)) {
+        if matches!(self.walls, Walls::Box { .. }) {
+            return;
+        }
+        let p = &self.p[i];
+        let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
+        if self.plate.band_entry(&vert, self.half_sigma, p.t) > best.0 {
+            return;
+        }
+        let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
+        let walls_first = matches!(best.1, SIDE_WALL | COVER);
+        if plate < best.0 || (plate == best.0 && plate.is_finite() && !walls_first) {
+            *best = (plate, SONOTRODE, 0);
+        }
+    }
+
     /// First contact of sphere i with the analytic cylinder's side wall or cover.
     #[inline(always)]
     fn cylinder_time(&self, i: usize, rw2: f64, cover_z: f64) -> (f64, u32) {
@@ -839,21 +942,6 @@ impl Simulation {
     /// `sliding_only`, other pairs are skipped.
     #[inline(always)]
     fn scan_cell(&self, i: usize, cell: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
-        if self.n_sliding == 0 && self.n_resting == 0 {
-            // The common case, and the only one in a periodic box: polynomial pairs only.
-            if !sliding_only {
-                for &k in self.grid.members(cell) {
-                    let k = k as usize;
-                    if k != i {
-                        let t = self.pair_time(i, k, self.g);
-                        if t < best.0 {
-                            *best = (t, k as u32, self.p[k].count);
-                        }
-                    }
-                }
-            }
-            return;
-        }
         let me_sliding = self.sliding[i];
         for &k in self.grid.members(cell) {
             let k = k as usize;
@@ -862,7 +950,7 @@ impl Simulation {
             }
             if me_sliding || self.sliding[k] {
                 if let Some((t, contact)) = self.sliding_pair_time(i, k, best.0.min(window)) {
-                    if t < best.0 {
+                    if self.improves(t, k, best) {
                         *best = if contact { (t, k as u32, self.p[k].count) } else { (t, RECHECK, 0) };
                     }
                 }
@@ -874,7 +962,7 @@ impl Simulation {
                 } else {
                     self.pair_time(i, k, self.g_of(i))
                 };
-                if t < best.0 {
+                if self.improves(t, k, best) {
                     *best = (t, k as u32, self.p[k].count);
                 }
             }
@@ -886,7 +974,7 @@ impl Simulation {
     /// ([`sonopeen_geometry::sphere_sphere::time_of_impact`]) from the later of their time
     /// stamps, symmetric in i and k.
     fn resting_pair_time(&self, i: usize, k: usize) -> f64 {
-        let (i, k) = if i < k { (i, k) } else { (k, i) };
+        let (i, k) = if self.id[i] < self.id[k] { (i, k) } else { (k, i) };
         let tr = self.p[i].t.max(self.p[k].t);
         let (ri, vi) = self.at(i, tr);
         let (rk, vk) = self.at(k, tr);
@@ -894,9 +982,20 @@ impl Simulation {
         tr + sonopeen_geometry::sphere_sphere::time_of_impact(sub(rk, ri), sub(vk, vi), a, 2.0 * self.half_sigma, f64::INFINITY)
     }
 
-    /// Scans the 27-cell stencil of sphere i (all pairs, or only those with a sliding sphere).
-    fn scan_stencil(&self, i: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
-        let st = self.grid.stencil(self.ucell[i]);
+    /// Scans the cells of stencil `st` (list coordinates per axis, −1 for none) for sphere
+    /// i's earliest pair (all pairs, or only those with a sliding sphere).
+    ///
+    /// In the common case, and the only one in a periodic box, no sphere slides or is held:
+    /// every pair is polynomial, and the cells' spheres are gathered into `batch` and
+    /// solved together ([`crate::pairs`]), then folded into `best` in the order gathered,
+    /// so that ties go the same way as one pair at a time.
+    fn scan(&self, i: usize, st: &[[i32; 3]; 3], best: &mut (f64, u32, u32), window: f64, sliding_only: bool, batch: &mut Batch) {
+        let plain = self.n_sliding == 0 && self.n_resting == 0;
+        if plain && sliding_only {
+            return;
+        }
+        let probe = self.probe(i, self.g);
+        batch.len = 0;
         for &z in &st[2] {
             if z < 0 {
                 continue;
@@ -906,21 +1005,85 @@ impl Simulation {
                     continue;
                 }
                 for &x in &st[0] {
-                    if x >= 0 {
-                        self.scan_cell(i, self.grid.linear(x, y, z), best, window, sliding_only);
+                    if x < 0 {
+                        continue;
+                    }
+                    let cell = self.grid.linear(x, y, z);
+                    if !self.grid.is_occupied(cell) {
+                        continue;
+                    }
+                    if !plain {
+                        self.scan_cell(i, cell, best, window, sliding_only);
+                        continue;
+                    }
+                    for &k in self.grid.members(cell) {
+                        if k as usize != i {
+                            if batch.is_full() {
+                                self.fold(batch, &probe, best);
+                            }
+                            let pk = &self.p[k as usize];
+                            batch.push(k, pk.r, pk.v, pk.t);
+                        }
                     }
                 }
             }
         }
+        if plain {
+            self.fold(batch, &probe, best);
+        }
+    }
+
+    /// Whether a contact with sphere k at t replaces `best`: an earlier time, or the same
+    /// time with a sphere of smaller identity, so that a tie goes the same way whatever
+    /// order the spheres are stored and scanned in (a wall keeps a tie).
+    #[inline(always)]
+    fn improves(&self, t: f64, k: usize, best: &(f64, u32, u32)) -> bool {
+        t < best.0 || (t == best.0 && (best.1 as usize) < self.p.len() && self.id[k] < self.id[best.1 as usize])
+    }
+
+    /// Solves the batch and keeps the earliest of its times that beats `best`
+    /// ([`Simulation::improves`]), then empties it.
+    #[inline]
+    fn fold(&self, batch: &mut Batch, probe: &Probe, best: &mut (f64, u32, u32)) {
+        batch.solve(probe);
+        for j in 0..batch.len {
+            let t = batch.time[j];
+            if t <= best.0 {
+                let k = batch.index[j] as usize;
+                if self.improves(t, k, best) {
+                    *best = (t, k as u32, self.p[k].count);
+                }
+            }
+        }
+        batch.len = 0;
+    }
+
+    /// Scans the 27-cell stencil of sphere i.
+    fn scan_stencil(&mut self, i: usize, best: &mut (f64, u32, u32), window: f64, sliding_only: bool) {
+        let st = self.grid.stencil(self.ucell[i]);
+        let mut batch = self.batch.take().expect("scans do not nest");
+        self.scan(i, &st, best, window, sliding_only, &mut batch);
+        self.batch = Some(batch);
     }
 
     /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
+    ///
+    /// In the plain chamber (nothing slides or is held, no parts) the sonotrode comes last:
+    /// the ramp walk of [`Plate::next_contact`] is skipped when the sphere cannot reach the
+    /// plate's band before the best event already found, most often a hit on the side wall
+    /// or the cover during the flight up. The plate then wins the ties it won when it came
+    /// first, so the prediction is the same. (Elsewhere the best so far bounds the windows of
+    /// the sliding and part searches, which must not change: the plate comes first there.)
     fn predict(&mut self, i: usize) {
-        let mut best = self.wall_time(i);
+        let defer_plate = self.n_sliding == 0 && self.n_resting == 0 && self.features.is_empty();
+        let mut best = if defer_plate { self.cylinder_walls(i) } else { self.wall_time(i) };
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);
         if !self.features.is_empty() {
             self.part_time(i, &mut best, t_cross);
+        }
+        if defer_plate {
+            self.plate_after(i, &mut best);
         }
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
@@ -928,7 +1091,7 @@ impl Simulation {
         s.partner_count = best.2;
         s.t_cross = t_cross;
         s.face = face;
-        self.cal.set(i, s.t_event.min(t_cross));
+        self.cal.set(i, self.id[i], s.t_event.min(t_cross));
     }
 
     /// When sphere i leaves its cell, and through which face.
@@ -938,6 +1101,9 @@ impl Simulation {
     /// same face, which the overlap rule of [`first_entry`] would mistake for a crossing
     /// now. Exits only decide which cells are scanned, never when a collision happens.
     fn crossing_time(&self, i: usize) -> (f64, u8) {
+        if !self.sliding[i] && !self.resting[i] {
+            return self.free_crossing_time(i);
+        }
         let (r, v) = self.at(i, self.time);
         let c = self.ucell[i];
         let mut best = (f64::INFINITY, 0u8);
@@ -961,6 +1127,46 @@ impl Simulation {
                 if t < best.0 {
                     best = (t, face);
                 }
+            }
+        }
+        (self.time + best.0, best.1)
+    }
+
+    /// [`Simulation::crossing_time`] of a sphere in free flight, the common case, with the
+    /// same arithmetic and so the same bits. Across x and y it moves straight: of the two
+    /// faces only the one it heads for can be crossed, at τ = (plane − x) / v (0 if it is
+    /// on or past it already, as [`first_entry`] has it), chosen by selects rather than by
+    /// a branch on the sign of v, a coin toss. Along z, gravity bends the path: both faces
+    /// are solved, as in the general case.
+    #[inline]
+    fn free_crossing_time(&self, i: usize) -> (f64, u8) {
+        let p = &self.p[i];
+        let (r, v) = crate::math::free_flight(p.r, p.v, self.g, self.time - p.t);
+        let c = self.ucell[i];
+        let mut best = (f64::INFINITY, 0u8);
+        for a in 0..2 {
+            let lo = self.grid.lower(a, c[a]);
+            let hi = self.grid.lower(a, c[a] + 1);
+            let down = v[a] < 0.0;
+            // first_entry(x − lo, v, 0) going down, first_entry(hi − x, −v, −0) going up.
+            let (gap, rate) = if down { (r[a] - lo, v[a]) } else { (hi - r[a], -v[a]) };
+            let t = if rate < 0.0 { if gap <= 0.0 { 0.0 } else { -gap / rate } } else { f64::INFINITY };
+            let outer = self.grid.is_outer_face(a, c[a], if down { -1 } else { 1 });
+            let t = if outer { f64::INFINITY } else { t };
+            if t < best.0 {
+                best = (t, 2 * a as u8 + (!down) as u8);
+            }
+        }
+        let lo = self.grid.lower(2, c[2]);
+        let hi = self.grid.lower(2, c[2] + 1);
+        let acc = -self.g;
+        for (dir, face) in [(-1, 4u8), (1, 5u8)] {
+            if self.grid.is_outer_face(2, c[2], dir) {
+                continue;
+            }
+            let t = if dir < 0 { first_entry(r[2] - lo, v[2], 0.5 * acc) } else { first_entry(hi - r[2], -v[2], -0.5 * acc) };
+            if t < best.0 {
+                best = (t, face);
             }
         }
         (self.time + best.0, best.1)
@@ -1058,21 +1264,9 @@ impl Simulation {
         let mut st = self.grid.stencil(c);
         let ahead = st[a][(1 + dir) as usize];
         st[a] = [ahead, -1, -1];
-        for &z in &st[2] {
-            if z < 0 {
-                continue;
-            }
-            for &y in &st[1] {
-                if y < 0 {
-                    continue;
-                }
-                for &x in &st[0] {
-                    if x >= 0 {
-                        self.scan_cell(i, self.grid.linear(x, y, z), &mut best, t_cross, false);
-                    }
-                }
-            }
-        }
+        let mut batch = self.batch.take().expect("scans do not nest");
+        self.scan(i, &st, &mut best, t_cross, false, &mut batch);
+        self.batch = Some(batch);
         // Searches against sliding spheres were windowed up to this crossing: renew them
         // over the whole stencil.
         if self.n_sliding > 0 {
@@ -1088,7 +1282,7 @@ impl Simulation {
         s.partner_count = best.2;
         s.t_cross = t_cross;
         s.face = face;
-        self.cal.set(i, s.t_event.min(t_cross));
+        self.cal.set(i, self.id[i], s.t_event.min(t_cross));
     }
 
     /// Brings sphere i's lazy state to time t.
@@ -1123,7 +1317,7 @@ impl Simulation {
     ///
     /// Δv_i = −(1 + c)/2 u_n n̂ − (1 − c_T)/2 (u − u_n n̂),   Δv_j = −Δv_i.
     fn collide_pair<S: EventSink + ?Sized>(&mut self, i: usize, j: usize, t: f64, sink: &mut S) {
-        let (i, j) = if i < j { (i, j) } else { (j, i) };
+        let (i, j) = if self.id[i] < self.id[j] { (i, j) } else { (j, i) };
         self.advance(i, t);
         self.advance(j, t);
         let (vi0, vj0) = (self.p[i].v, self.p[j].v);
@@ -1653,8 +1847,8 @@ impl Simulation {
         sink.collision(&Collision {
             time: e.t,
             kind: e.kind,
-            i: e.i as u32,
-            j: e.j.map_or(u32::MAX, |j| j as u32),
+            i: self.id[e.i],
+            j: e.j.map_or(u32::MAX, |j| self.id[j]),
             regularised: e.regularised,
             grazing: e.grazing,
             restitution: e.c,

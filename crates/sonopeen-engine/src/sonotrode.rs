@@ -139,6 +139,20 @@ impl Plate {
         (s0 + v * (t - self.ramp_start(k)), v)
     }
 
+    /// A lower bound on [`Plate::next_contact`], for one quadratic: when the sphere's
+    /// centre comes down into the band the moving plate sweeps, z ≤ σ/2 + A (`t_from` if it
+    /// is there already). It is the very time `next_contact` flies to first, so a caller
+    /// that has an event before it can skip the ramp walk. A static plate has no band:
+    /// `t_from`.
+    pub fn band_entry(&self, p: &Vertical, half_sigma: f64, t_from: f64) -> f64 {
+        if self.is_static() {
+            return t_from;
+        }
+        let top = half_sigma + self.amplitude;
+        let (z, vz) = p.at(t_from);
+        if z > top { t_from + first_entry(z - top, vz, -0.5 * p.g) } else { t_from }
+    }
+
     /// The first time ≥ `t_from` at which a sphere of radius `half_sigma` on the vertical
     /// motion `p` touches the plate while approaching it; `f64::INFINITY` if never.
     pub fn next_contact(&self, p: &Vertical, half_sigma: f64, t_from: f64) -> f64 {
