@@ -203,6 +203,16 @@ impl Grid {
         self.occupied[cell]
     }
 
+    /// A cell's whole record, count first, then its seven slots (those past the count hold
+    /// stale values), while records have their first size (no cell has overflowed).
+    #[inline(always)]
+    pub fn record(&self, cell: usize) -> Option<&[u32; 8]> {
+        if self.cap != 7 {
+            return None;
+        }
+        self.list[cell * 8..cell * 8 + 8].try_into().ok()
+    }
+
     /// The spheres in a cell.
     #[inline(always)]
     pub fn members(&self, cell: usize) -> &[u32] {

@@ -24,7 +24,8 @@ pub const LANES: usize = 64;
 #[derive(Clone)]
 pub struct Batch {
     pub len: usize,
-    pub index: [u32; LANES],
+    /// The candidates; past `LANES`, room for the seven slots of one more cell record.
+    pub index: [u32; LANES + 8],
     rx: [f64; LANES],
     ry: [f64; LANES],
     rz: [f64; LANES],
@@ -40,7 +41,7 @@ impl Default for Batch {
     fn default() -> Batch {
         Batch {
             len: 0,
-            index: [0; LANES],
+            index: [0; LANES + 8],
             rx: [0.0; LANES],
             ry: [0.0; LANES],
             rz: [0.0; LANES],
@@ -73,6 +74,36 @@ impl Batch {
     #[inline(always)]
     pub fn is_full(&self) -> bool {
         self.len == LANES
+    }
+
+    /// True when a whole cell record might not fit.
+    #[inline(always)]
+    pub fn is_nearly_full(&self) -> bool {
+        self.len > LANES - 7
+    }
+
+    /// Appends the spheres of one cell record ([`crate::cells::Grid::record`]) without a
+    /// branch: all seven slots are copied, and the count says how many of them are real.
+    /// (A cell's occupancy is random, and a loop over its members mispredicted its exit
+    /// about once a cell: a quarter of the engine's mispredictions.) Their states are
+    /// loaded later, lane by lane, with [`Batch::set_lane`].
+    #[inline(always)]
+    pub fn push_record(&mut self, record: &[u32; 8]) {
+        let j = self.len;
+        self.index[j..j + 7].copy_from_slice(&record[1..]);
+        self.len = j + record[0] as usize;
+    }
+
+    /// Fills lane j with its candidate's lazy state.
+    #[inline(always)]
+    pub fn set_lane(&mut self, j: usize, r: [f64; 3], v: [f64; 3], t: f64) {
+        self.rx[j] = r[0];
+        self.ry[j] = r[1];
+        self.rz[j] = r[2];
+        self.vx[j] = v[0];
+        self.vy[j] = v[1];
+        self.vz[j] = v[2];
+        self.t[j] = t;
     }
 
     /// Appends a candidate with its lazy state.

@@ -996,6 +996,9 @@ impl Simulation {
         }
         let probe = self.probe(i, self.g);
         batch.len = 0;
+        // Cell indices from strides: the stencil's coordinates are in range, and the grid's
+        // size fits its index type, so plain wrapping arithmetic is exact here.
+        let (nx, ny) = (self.grid.n[0] as usize, self.grid.n[1] as usize);
         for &z in &st[2] {
             if z < 0 {
                 continue;
@@ -1004,11 +1007,23 @@ impl Simulation {
                 if y < 0 {
                     continue;
                 }
+                let row = (z as usize).wrapping_mul(ny).wrapping_add(y as usize).wrapping_mul(nx);
                 for &x in &st[0] {
                     if x < 0 {
                         continue;
                     }
-                    let cell = self.grid.linear(x, y, z);
+                    let cell = row.wrapping_add(x as usize);
+                    debug_assert_eq!(cell, self.grid.linear(x, y, z));
+                    if plain {
+                        if let Some(record) = self.grid.record(cell) {
+                            // Sphere i's own lane solves to +∞ (no relative motion).
+                            if batch.is_nearly_full() {
+                                self.fold_records(batch, &probe, best);
+                            }
+                            batch.push_record(record);
+                            continue;
+                        }
+                    }
                     if !self.grid.is_occupied(cell) {
                         continue;
                     }
@@ -1029,8 +1044,19 @@ impl Simulation {
             }
         }
         if plain {
-            self.fold(batch, &probe, best);
+            self.fold_records(batch, &probe, best);
         }
+    }
+
+    /// [`Simulation::fold`] of a batch gathered by records (and perhaps by members too):
+    /// loads every lane's lazy state first.
+    #[inline]
+    fn fold_records(&self, batch: &mut Batch, probe: &Probe, best: &mut (f64, u32, u32)) {
+        for j in 0..batch.len {
+            let pk = &self.p[batch.index[j] as usize];
+            batch.set_lane(j, pk.r, pk.v, pk.t);
+        }
+        self.fold(batch, probe, best);
     }
 
     /// Whether a contact with sphere k at t replaces `best`: an earlier time, or the same
@@ -1066,6 +1092,13 @@ impl Simulation {
         self.batch = Some(batch);
     }
 
+    /// The plain case: nothing slides or is held, and there are no parts. Every pair is then
+    /// a polynomial solved from the lazy states alone, and every wall too.
+    #[inline(always)]
+    fn plain(&self) -> bool {
+        self.n_sliding == 0 && self.n_resting == 0 && self.features.is_empty()
+    }
+
     /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
     ///
     /// In the plain chamber (nothing slides or is held, no parts) the sonotrode comes last:
@@ -1075,7 +1108,7 @@ impl Simulation {
     /// first, so the prediction is the same. (Elsewhere the best so far bounds the windows of
     /// the sliding and part searches, which must not change: the plate comes first there.)
     fn predict(&mut self, i: usize) {
-        let defer_plate = self.n_sliding == 0 && self.n_resting == 0 && self.features.is_empty();
+        let defer_plate = self.plain();
         let mut best = if defer_plate { self.cylinder_walls(i) } else { self.wall_time(i) };
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);
@@ -1963,4 +1996,84 @@ pub fn remove_along(v: [f64; 3], m: [f64; 3]) -> [f64; 3] {
     }
     let vm = dot(v, m);
     [v[0] - vm * m[0], v[1] - vm * m[1], v[2] - vm * m[2]]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::*;
+
+    fn chamber(n: u32, side_wall: f64, amplitude_m: f64) -> Config {
+        let steel = Surface::Constant { c: 0.91, tangential: 5.0 / 7.0 };
+        Config {
+            domain: Domain::Chamber { radius_m: 0.02, height_m: 0.03 },
+            shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0 },
+            gravity: Gravity::default(),
+            sonotrode: Sonotrode { amplitude_m, ..Sonotrode::default() },
+            restitution: Restitution {
+                pair: steel,
+                side_wall: Surface::Constant { c: side_wall, tangential: 5.0 / 7.0 },
+                cover: steel,
+                sonotrode: steel,
+            },
+            collapse: Collapse::default(),
+            initial: Initial::default(),
+            run: Run { seed: 3, duration_s: 1.0, warmup_s: 0.0 },
+            parts: vec![],
+        }
+    }
+
+    /// Renumbering the slots changes no event: a run renumbered after every few dozen
+    /// events reports the very collisions (compared through their exact decimal forms, which
+    /// tell every bit apart) and ends in the very lazy states of a run renumbered only on
+    /// its usual schedule. Covered: a driven chamber, one whose side wall captures spheres
+    /// (they slide), a static floor that holds them, and the dense periodic box.
+    #[test]
+    fn renumbering_changes_no_event() {
+        let mut boxed = chamber(500, 0.91, 25e-6);
+        boxed.domain = Domain::PeriodicBox { packing_fraction: 0.45 };
+        boxed.gravity = Gravity { g_m_s2: 0.0 };
+        boxed.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
+        boxed.collapse = Collapse { tc_s: 0.0 };
+        // The §3.1 chamber with the sonotrode still and an inelastic floor, which holds the
+        // spheres once they have settled.
+        // (With c_T = 5/7 this bed stalls at t = 0.19 s, renumbered or not, with the base engine
+        // too: a limit of the floor's hold under tangential restitution, not of renumbering.)
+        let mut held = chamber(200, 0.6, 0.0);
+        held.domain = Domain::Chamber { radius_m: 0.035, height_m: 0.04 };
+        let frictionless = |c| Surface::Constant { c, tangential: 1.0 };
+        held.restitution = Restitution { pair: frictionless(0.91), side_wall: frictionless(0.6), cover: frictionless(0.91), sonotrode: frictionless(0.5) };
+        let cases = [
+            ("driven chamber", chamber(300, 0.91, 25e-6), 0.4),
+            ("sliding on the side wall", chamber(300, 0.2, 25e-6), 0.4),
+            ("held by a static floor", held, 1.5),
+            ("periodic box", boxed, 0.02),
+        ];
+        for (name, config, t_end) in cases {
+            let mut plain = Simulation::new(&config).unwrap();
+            assert!(plain.id.iter().enumerate().any(|(s, &id)| s as u32 != id), "{name}: the slots are in cell order, not the configuration's");
+            let mut shuffled = plain.clone();
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            plain.run_until(t_end, &mut a).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let mut renumberings = 0;
+            while !shuffled.run_until_at_most(t_end, 37, &mut b).unwrap() {
+                shuffled.renumber();
+                renumberings += 1;
+            }
+            assert!(a.len() > 5000, "{name}: {} collisions", a.len());
+            assert!(renumberings > 100, "{name}");
+            assert_eq!(a.len(), b.len(), "{name}");
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
+            }
+            assert_eq!(format!("{:?}", plain.lazy_states()), format!("{:?}", shuffled.lazy_states()), "{name}");
+            assert_eq!(plain.counters().total(), shuffled.counters().total(), "{name}");
+            if name.starts_with("sliding") {
+                assert!(plain.counters().captures > 0, "{name}: spheres slide");
+            }
+            if name.starts_with("held") {
+                assert!(plain.lazy_states().iter().any(|s| s.resting), "{name}: spheres rest");
+            }
+        }
+    }
 }
