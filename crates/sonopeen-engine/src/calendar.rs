@@ -4,7 +4,9 @@
 //! holds particle i; every internal node holds the (time, particle) of whichever of its two
 //! children fires first, so the root is the next event of the whole system. Changing one
 //! particle's time replays the tournament along one root path: O(log N), with no
-//! allocation and no stale entries to skip. Nodes store the time next to the index, so
+//! allocation and no stale entries to skip. The replay always runs to the root, with a
+//! conditional move at each level: cheaper than the branches of an early exit, which
+//! mispredicted as often as they saved a level. Nodes store the time next to the index, so
 //! each level costs one comparison of adjacent memory rather than two indirect loads.
 //!
 //! Ties are broken by the smaller *identity* of the particle (its index in the
@@ -21,11 +23,24 @@ struct Entry {
     id: u32,
 }
 
+/// `a` if `pick`, else `b`, by conditional moves: the time goes through its bits, since
+/// x86 has no conditional move for a floating-point register and LLVM would branch.
+#[inline(always)]
+fn select(pick: bool, a: Entry, b: Entry) -> Entry {
+    use std::hint::select_unpredictable as cmov;
+    Entry {
+        time: f64::from_bits(cmov(pick, a.time.to_bits(), b.time.to_bits())),
+        index: cmov(pick, a.index, b.index),
+        id: cmov(pick, a.id, b.id),
+    }
+}
+
 impl Entry {
     /// Whether `self` fires before `other` (earlier time, then smaller identity).
     #[inline(always)]
     fn before(self, other: Entry) -> bool {
-        self.time < other.time || (self.time == other.time && self.id < other.id)
+        // Without short-circuit, so that it stays one flag for the select.
+        (self.time < other.time) | ((self.time == other.time) & (self.id < other.id))
     }
 }
 
@@ -67,15 +82,10 @@ impl Calendar {
         self.node[n] = win;
         while n > 1 {
             let sibling = self.node[n ^ 1];
-            if sibling.before(win) {
-                win = sibling;
-            }
+            // Which of two siblings fires first is a coin toss, which a branch would
+            // mispredict half the time: a conditional move instead.
+            win = select(sibling.before(win), sibling, win);
             n >>= 1;
-            let old = self.node[n];
-            if old.index == win.index && old.time == win.time && win.index != i as u32 {
-                // The winner here was another particle and still is: nothing above changes.
-                return;
-            }
             self.node[n] = win;
         }
     }
