@@ -121,34 +121,46 @@ impl Batch {
         self.len = j + 1;
     }
 
-    /// Fills `time` for the first `len` lanes (see [`pair_time`]).
+    /// Fills `time` for the first `len` lanes (see [`pair_time`]), with the loop compiled
+    /// for the case at hand: the box has no gravity and the chamber no periodic image, and
+    /// leaving out their terms (which are exact zeros there) saves a fifth of the work.
     #[inline]
     pub fn solve(&mut self, probe: &Probe) {
+        match (probe.side != 0.0, probe.g != 0.0) {
+            (true, true) => self.solve_for::<true, true>(probe),
+            (true, false) => self.solve_for::<true, false>(probe),
+            (false, true) => self.solve_for::<false, true>(probe),
+            (false, false) => self.solve_for::<false, false>(probe),
+        }
+    }
+
+    #[inline(always)]
+    fn solve_for<const PERIODIC: bool, const FALLING: bool>(&mut self, probe: &Probe) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has just been found to support AVX2, the only feature
                 // `solve_avx2` is compiled for.
-                unsafe { self.solve_avx2(probe) };
+                unsafe { self.solve_avx2::<PERIODIC, FALLING>(probe) };
                 return;
             }
         }
-        self.solve_lanes(probe);
+        self.solve_lanes::<PERIODIC, FALLING>(probe);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn solve_avx2(&mut self, probe: &Probe) {
-        self.solve_lanes(probe);
+    fn solve_avx2<const PERIODIC: bool, const FALLING: bool>(&mut self, probe: &Probe) {
+        self.solve_lanes::<PERIODIC, FALLING>(probe);
     }
 
     /// The branch-free loop over lanes, rounded up to whole vectors (the lanes past `len`
     /// hold stale values whose times are never read).
     #[inline(always)]
-    fn solve_lanes(&mut self, p: &Probe) {
+    fn solve_lanes<const PERIODIC: bool, const FALLING: bool>(&mut self, p: &Probe) {
         let n = self.len.next_multiple_of(4).min(LANES);
         for j in 0..n {
-            self.time[j] = lane_time(
+            self.time[j] = lane_time::<PERIODIC, FALLING>(
                 p,
                 [self.rx[j], self.ry[j], self.rz[j]],
                 [self.vx[j], self.vy[j], self.vz[j]],
@@ -167,14 +179,20 @@ pub fn min_image(x: f64, side: f64, inv_side: f64) -> f64 {
     x - side * m
 }
 
-/// [`pair_time`] for one lane, written with selects only.
+/// [`pair_time`] for one lane, written with selects only. Without `FALLING` the flight is
+/// straight (g = 0 makes every gravity term an exact zero: v − 0 = v, bit for bit), and
+/// without `PERIODIC` there is no image (L = 0 leaves d as it is): the same bits as the
+/// general form, with fewer operations.
 #[inline(always)]
-fn lane_time(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
+fn lane_time<const PERIODIC: bool, const FALLING: bool>(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
     let tr = if p.t > tk { p.t } else { tk };
-    let (ri, vi) = free_flight(p.r, p.v, p.g, tr - p.t);
-    let (rk, vk) = free_flight(rk, vk, p.g, tr - tk);
+    let flight = |r: [f64; 3], v: [f64; 3], dt: f64| {
+        if FALLING { free_flight(r, v, p.g, dt) } else { ([r[0] + v[0] * dt, r[1] + v[1] * dt, r[2] + v[2] * dt], v) }
+    };
+    let (ri, vi) = flight(p.r, p.v, tr - p.t);
+    let (rk, vk) = flight(rk, vk, tr - tk);
     let d = sub(rk, ri);
-    let d = [min_image(d[0], p.side, p.inv_side), min_image(d[1], p.side, p.inv_side), min_image(d[2], p.side, p.inv_side)];
+    let d = if PERIODIC { [min_image(d[0], p.side, p.inv_side), min_image(d[1], p.side, p.inv_side), min_image(d[2], p.side, p.inv_side)] } else { d };
     let v = sub(vk, vi);
     let b = dot(d, v);
     let c = dot(d, d) - p.sigma2;
@@ -197,7 +215,7 @@ fn lane_time(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
 /// gap, without branches.
 #[inline(always)]
 pub fn pair_time(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
-    lane_time(p, rk, vk, tk)
+    lane_time::<true, true>(p, rk, vk, tk)
 }
 
 #[cfg(test)]
@@ -211,7 +229,7 @@ mod tests {
     fn batch_equals_one_pair_at_a_time() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let (mut hits, mut misses) = (0, 0);
-        for &(g, side) in &[(9.81, 0.0), (0.0, 0.05)] {
+        for &(g, side) in &[(9.81, 0.0), (0.0, 0.05), (0.0, 0.0), (9.81, 0.05)] {
             for _ in 0..200 {
                 let mut u = |s: f64| rng.random_range(-s..s);
                 let probe = Probe {
