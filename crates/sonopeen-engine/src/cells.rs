@@ -40,21 +40,23 @@ pub struct Grid {
 }
 
 impl Grid {
-    /// A grid over the box `[origin, origin + extent]` with cells at least `min_width` wide.
-    pub fn new(origin: [f64; 3], extent: [f64; 3], min_width: f64, periodic: bool, particles: usize) -> Grid {
+    /// A grid over the box `[origin, origin + extent]` with cells at least `min_width[a]`
+    /// wide along axis a (each at least the diameter, the smallest of them).
+    pub fn new(origin: [f64; 3], extent: [f64; 3], min_width: [f64; 3], periodic: bool, particles: usize) -> Grid {
         let mut n = [1i32; 3];
         let mut width = [0.0; 3];
         for a in 0..3 {
-            n[a] = ((extent[a] / min_width).floor() as i32).max(1);
+            n[a] = ((extent[a] / min_width[a]).floor() as i32).max(1);
             width[a] = extent[a] / n[a] as f64;
         }
+        let sigma = min_width.iter().cloned().fold(f64::INFINITY, f64::min);
         let cells = (n[0] * n[1] * n[2]) as usize;
-        // Centres at least σ apart in a w × w × w cell: at most ~√2 (w/σ + 1)³ of them
+        // Centres at least σ apart in a w_x × w_y × w_z cell: at most ~√2 Π (w/σ + 1) of them
         // (the fcc packing density applied to the cell grown by σ/2 on every side).
         // That bound (12 for cells of σ) is rarely approached in a fluid, so a record starts
         // at 32 bytes (7 slots) and grows only if a cell ever overflows.
-        let ratio = width.iter().cloned().fold(0.0, f64::max) / min_width;
-        let cap = ((std::f64::consts::SQRT_2 * (ratio + 1.0).powi(3)).ceil() as usize).clamp(4, particles.max(4)).min(7);
+        let bound: f64 = width.iter().map(|w| w / sigma + 1.0).product();
+        let cap = ((std::f64::consts::SQRT_2 * bound).ceil() as usize).clamp(4, particles.max(4)).min(7);
         Grid {
             n,
             origin,

@@ -335,7 +335,13 @@ impl Simulation {
             Domain::Chamber { height_m, .. } => {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
-                let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], sigma, false, n);
+                // Cells two diameters tall where nothing but spheres is listed in them: shot
+                // flies mostly up and down between the sonotrode and the cover, and halving
+                // its layer crossings outweighs the taller stencil in the bed (measured on
+                // table1-n1000 and large-r100-n8000: 3 and 5 % faster). Parts' features stay
+                // in cells of σ, whose exits bound their searches.
+                let tall = if config.parts.is_empty() { 2.0 } else { 1.0 };
+                let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], [sigma, sigma, tall * sigma], false, n);
                 // A part that replaces the cover closes the chamber instead of its plane.
                 let cover_z = if config.parts.iter().any(|p| p.closes_top) { f64::INFINITY } else { z_hi };
                 (Walls::Chamber { rw2: rw * rw, cover_z }, grid)
@@ -347,11 +353,11 @@ impl Simulation {
                 let z_hi = hi[2] - 0.5 * sigma;
                 let origin = [lo[0] + 0.5 * sigma, lo[1] + 0.5 * sigma, z_lo];
                 let extent = [hi[0] - lo[0] - sigma, hi[1] - lo[1] - sigma, z_hi - z_lo];
-                (Walls::Floor, Grid::new(origin, extent, sigma, false, n))
+                (Walls::Floor, Grid::new(origin, extent, [sigma; 3], false, n))
             }
             Domain::PeriodicBox { packing_fraction } => {
                 let side = init::box_side(config.shot.count, sigma, packing_fraction);
-                (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], sigma, true, n))
+                (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], [sigma; 3], true, n))
             }
         };
         let r = &config.restitution;
