@@ -1199,14 +1199,16 @@ impl Simulation {
         let lo = self.grid.lower(2, c[2]);
         let hi = self.grid.lower(2, c[2] + 1);
         let acc = -self.g;
-        for (dir, face) in [(-1, 4u8), (1, 5u8)] {
-            if self.grid.is_outer_face(2, c[2], dir) {
-                continue;
-            }
-            let t = if dir < 0 { first_entry(r[2] - lo, v[2], 0.5 * acc) } else { first_entry(hi - r[2], -v[2], -0.5 * acc) };
-            if t < best.0 {
-                best = (t, face);
-            }
+        // A sphere that rises through the upper face does so before it could fall back
+        // through the lower one, so that one is solved only when it does not (under gravity;
+        // without it, at most one of the two is finite anyway).
+        let up = if self.grid.is_outer_face(2, c[2], 1) { f64::INFINITY } else { first_entry(hi - r[2], -v[2], -0.5 * acc) };
+        let down = if up.is_finite() || self.grid.is_outer_face(2, c[2], -1) { f64::INFINITY } else { first_entry(r[2] - lo, v[2], 0.5 * acc) };
+        if down < best.0 {
+            best = (down, 4);
+        }
+        if up < best.0 {
+            best = (up, 5);
         }
         (self.time + best.0, best.1)
     }
