@@ -19,6 +19,7 @@
 //! - [`parts`]: static parts as triangle meshes, with the times of impact of
 //!   `sonopeen-geometry`, indexed in the neighbour grid;
 //! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
+//! - [`pairs`]: sphere–sphere times of impact for a whole stencil at once, the hot loop;
 //! - [`sim`]: the engine itself, [`Simulation`];
 //! - [`event`]: what it reports, one [`Collision`] per event, to an [`EventSink`].
 //!
