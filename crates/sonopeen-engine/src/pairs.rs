@@ -253,6 +253,20 @@ mod tests {
                 for k in 0..n {
                     assert_eq!(batch.time[k].to_bits(), scalar[k].to_bits(), "lane {k}");
                 }
+                // The portable loops too (what a CPU without AVX2 runs): the one for this
+                // case, and the general one.
+                for general in [false, true] {
+                    batch.time = [f64::NAN; LANES];
+                    match (general || side != 0.0, general || g != 0.0) {
+                        (true, true) => batch.solve_lanes::<true, true>(&probe),
+                        (true, false) => batch.solve_lanes::<true, false>(&probe),
+                        (false, true) => batch.solve_lanes::<false, true>(&probe),
+                        (false, false) => batch.solve_lanes::<false, false>(&probe),
+                    }
+                    for k in 0..n {
+                        assert_eq!(batch.time[k].to_bits(), scalar[k].to_bits(), "lane {k}, portable loop");
+                    }
+                }
                 hits += scalar.iter().filter(|t| t.is_finite()).count();
                 misses += scalar.iter().filter(|t| t.is_infinite()).count();
             }
