@@ -16,31 +16,43 @@
 
 #[derive(Clone, Copy, Debug)]
 struct Entry {
-    time: f64,
+    /// The time as an integer of the same order ([`key`]), so that the whole replay runs in
+    /// integer registers: one comparison and conditional moves per level, where comparing
+    /// floats and moving their bits back and forth doubled the latency of each level.
+    key: u64,
     /// The leaf: where the particle is held now.
     index: u32,
     /// The particle's identity, which breaks ties (it fills the padding of the entry).
     id: u32,
 }
 
-/// `a` if `pick`, else `b`, by conditional moves: the time goes through its bits, since
-/// x86 has no conditional move for a floating-point register and LLVM would branch.
+/// The bits of t, turned so that they order as the numbers do: a positive float's bits
+/// order as unsigned integers already; set their top bit, and flip all of a negative
+/// one's (the usual total-order key; −0 comes just before +0).
+#[inline(always)]
+fn key(t: f64) -> u64 {
+    let b = t.to_bits();
+    b ^ (((b as i64) >> 63) as u64 | 1 << 63)
+}
+
+/// The time of a [`key`].
+#[inline(always)]
+fn time_of(k: u64) -> f64 {
+    f64::from_bits(k ^ (((!k as i64) >> 63) as u64 | 1 << 63))
+}
+
+/// `a` if `pick`, else `b`, by conditional moves.
 #[inline(always)]
 fn select(pick: bool, a: Entry, b: Entry) -> Entry {
     use std::hint::select_unpredictable as cmov;
-    Entry {
-        time: f64::from_bits(cmov(pick, a.time.to_bits(), b.time.to_bits())),
-        index: cmov(pick, a.index, b.index),
-        id: cmov(pick, a.id, b.id),
-    }
+    Entry { key: cmov(pick, a.key, b.key), index: cmov(pick, a.index, b.index), id: cmov(pick, a.id, b.id) }
 }
 
 impl Entry {
     /// Whether `self` fires before `other` (earlier time, then smaller identity).
     #[inline(always)]
     fn before(self, other: Entry) -> bool {
-        // Without short-circuit, so that it stays one flag for the select.
-        (self.time < other.time) | ((self.time == other.time) & (self.id < other.id))
+        (self.key < other.key) | ((self.key == other.key) & (self.id < other.id))
     }
 }
 
@@ -62,10 +74,10 @@ impl Calendar {
     /// A calendar whose leaf i holds `leaf(i)`: (time, identity).
     pub fn from_leaves(n: usize, leaf: impl Fn(usize) -> (f64, u32)) -> Calendar {
         let leaves = n.max(1).next_power_of_two();
-        let mut node = vec![Entry { time: f64::INFINITY, index: 0, id: u32::MAX }; 2 * leaves];
+        let mut node = vec![Entry { key: key(f64::INFINITY), index: 0, id: u32::MAX }; 2 * leaves];
         for i in 0..leaves {
             let (time, id) = if i < n { leaf(i) } else { (f64::INFINITY, u32::MAX) };
-            node[leaves + i] = Entry { time, index: i as u32, id };
+            node[leaves + i] = Entry { key: key(time), index: i as u32, id };
         }
         for n in (1..leaves).rev() {
             let (l, r) = (node[2 * n], node[2 * n + 1]);
@@ -78,7 +90,7 @@ impl Calendar {
     #[inline]
     pub fn set(&mut self, i: usize, id: u32, t: f64) {
         let mut n = self.leaves + i;
-        let mut win = Entry { time: t, index: i as u32, id };
+        let mut win = Entry { key: key(t), index: i as u32, id };
         self.node[n] = win;
         while n > 1 {
             let sibling = self.node[n ^ 1];
@@ -94,13 +106,13 @@ impl Calendar {
     #[inline]
     pub fn next(&self) -> (usize, f64) {
         let e = self.node[1];
-        (e.index as usize, e.time)
+        (e.index as usize, time_of(e.key))
     }
 
     /// The event time in leaf i.
     #[inline]
     pub fn time(&self, i: usize) -> f64 {
-        self.node[self.leaves + i].time
+        time_of(self.node[self.leaves + i].key)
     }
 }
 
@@ -108,6 +120,24 @@ impl Calendar {
 mod tests {
     use super::*;
     use rand::{RngExt, SeedableRng};
+
+    /// The integer key orders times as the numbers do and gives them back bit for bit.
+    #[test]
+    fn keys_order_as_times() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let mut times: Vec<f64> = (0..2000).map(|_| rng.random_range(-1e3..1e3)).collect();
+        times.extend([0.0, -0.0, f64::INFINITY, f64::NEG_INFINITY, f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 1e-300, 26.5]);
+        for &a in &times {
+            assert_eq!(time_of(key(a)).to_bits(), a.to_bits());
+            for &b in times.iter().take(200) {
+                if a < b {
+                    assert!(key(a) < key(b), "{a} {b}");
+                } else if a > b {
+                    assert!(key(a) > key(b), "{a} {b}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn root_is_always_the_minimum() {
