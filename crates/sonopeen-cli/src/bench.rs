@@ -105,17 +105,16 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         return bench_recording(seconds);
     }
     println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
+    const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
     const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
+    let box_name = |count: u32, phi: f64| format!("periodic box N={count} phi={phi:.2}");
     // A workload's exact name picks it alone; other text, every workload whose name holds it.
     let exact = args.only.as_deref().is_some_and(|only| {
-        only == "periodic box N=4000 phi=0.30"
-            || only == "periodic box N=4000 phi=0.45"
-            || only == "periodic box N=108000 phi=0.30"
-            || CHAMBERS.iter().any(|c| only == format!("chamber {c}"))
+        BOXES.iter().any(|&(count, phi)| only == box_name(count, phi)) || CHAMBERS.iter().any(|c| only == format!("chamber {c}"))
     });
     let wanted = |name: &str| args.only.as_deref().is_none_or(|only| if exact { name == only } else { name.contains(only) });
-    for (count, phi) in [(4000, 0.30), (4000, 0.45), (108_000, 0.30)] {
-        let name = format!("periodic box N={count} phi={phi:.2}");
+    for (count, phi) in BOXES {
+        let name = box_name(count, phi);
         if !wanted(&name) {
             continue;
         }

@@ -30,11 +30,6 @@ pub struct Grid {
     /// (`list[cell * (cap + 1) + 1..][..count]`). Count and members share a cache line,
     /// and two cells fit in one, so a row of the stencil costs two lines, not four.
     list: Vec<u32>,
-    /// Whether each cell holds a sphere, one byte a cell: a scan tests this first, from
-    /// memory small enough to stay in L1 (7 kB for the Table 1 chamber, whose records take
-    /// 240 kB), and reads the record only of a cell that is occupied. Most of a chamber's
-    /// cells are empty.
-    occupied: Vec<bool>,
     /// Each sphere's slot within its cell.
     slot: Vec<u32>,
 }
@@ -64,7 +59,6 @@ impl Grid {
             periodic,
             cap,
             list: Self::empty_list(cells, cap),
-            occupied: vec![false; cells],
             slot: vec![0; particles],
         }
     }
@@ -173,7 +167,6 @@ impl Grid {
         self.list[base + 1 + k as usize] = p;
         self.slot[p as usize] = k;
         self.list[base] = k + 1;
-        self.occupied[cell] = true;
     }
 
     pub fn remove(&mut self, cell: usize, p: u32) {
@@ -185,7 +178,6 @@ impl Grid {
         self.slot[moved as usize] = k as u32;
         self.list[base + 1 + last] = NIL;
         self.list[base] = last as u32;
-        self.occupied[cell] = last > 0;
     }
 
     /// Number of cells.
@@ -196,13 +188,6 @@ impl Grid {
     /// Empties one cell (its slots keep stale values, which no one reads).
     pub fn empty(&mut self, cell: usize) {
         self.list[cell * (self.cap + 1)] = 0;
-        self.occupied[cell] = false;
-    }
-
-    /// Whether a cell holds any sphere.
-    #[inline(always)]
-    pub fn is_occupied(&self, cell: usize) -> bool {
-        self.occupied[cell]
     }
 
     /// A cell's whole record, count first, then its seven slots (those past the count hold

@@ -106,19 +106,11 @@ impl Batch {
         self.t[j] = t;
     }
 
-    /// Appends a candidate with its lazy state.
+    /// Appends one candidate, whose lazy state [`Batch::set_lane`] loads later.
     #[inline(always)]
-    pub fn push(&mut self, index: u32, r: [f64; 3], v: [f64; 3], t: f64) {
-        let j = self.len;
-        self.index[j] = index;
-        self.rx[j] = r[0];
-        self.ry[j] = r[1];
-        self.rz[j] = r[2];
-        self.vx[j] = v[0];
-        self.vy[j] = v[1];
-        self.vz[j] = v[2];
-        self.t[j] = t;
-        self.len = j + 1;
+    pub fn push_index(&mut self, index: u32) {
+        self.index[self.len] = index;
+        self.len += 1;
     }
 
     /// Fills `time` for the first `len` lanes (see [`pair_time`]), with the loop compiled
@@ -246,7 +238,8 @@ mod tests {
                 let n = 1 + (u(1.0).abs() * (LANES - 1) as f64) as usize;
                 for k in 0..n {
                     let (r, v, t) = ([u(0.004), u(0.004), u(0.004)], [u(1.0), u(1.0), u(1.0)], u(0.001).abs());
-                    batch.push(k as u32, r, v, t);
+                    batch.push_index(k as u32);
+                    batch.set_lane(k, r, v, t);
                     scalar.push(pair_time(&probe, r, v, t));
                 }
                 batch.solve(&probe);

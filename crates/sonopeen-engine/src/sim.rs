@@ -996,8 +996,8 @@ impl Simulation {
     /// solved together ([`crate::pairs`]), then folded into `best` in the order gathered,
     /// so that ties go the same way as one pair at a time.
     fn scan(&self, i: usize, st: &[[i32; 3]; 3], best: &mut (f64, u32, u32), window: f64, sliding_only: bool, batch: &mut Batch) {
-        let plain = self.n_sliding == 0 && self.n_resting == 0;
-        if plain && sliding_only {
+        let polynomial = self.n_sliding == 0 && self.n_resting == 0;
+        if polynomial && sliding_only {
             return;
         }
         let probe = self.probe(i, self.g);
@@ -1020,7 +1020,7 @@ impl Simulation {
                     }
                     let cell = row.wrapping_add(x as usize);
                     debug_assert_eq!(cell, self.grid.linear(x, y, z));
-                    if plain {
+                    if polynomial {
                         if let Some(record) = self.grid.record(cell) {
                             // Sphere i's own lane solves to +∞ (no relative motion).
                             if batch.is_nearly_full() {
@@ -1030,32 +1030,28 @@ impl Simulation {
                             continue;
                         }
                     }
-                    if !self.grid.is_occupied(cell) {
-                        continue;
-                    }
-                    if !plain {
+                    if !polynomial {
                         self.scan_cell(i, cell, best, window, sliding_only);
                         continue;
                     }
                     for &k in self.grid.members(cell) {
                         if k as usize != i {
                             if batch.is_full() {
-                                self.fold(batch, &probe, best);
+                                self.fold_records(batch, &probe, best);
                             }
-                            let pk = &self.p[k as usize];
-                            batch.push(k, pk.r, pk.v, pk.t);
+                            batch.push_index(k);
                         }
                     }
                 }
             }
         }
-        if plain {
+        if polynomial {
             self.fold_records(batch, &probe, best);
         }
     }
 
-    /// [`Simulation::fold`] of a batch gathered by records (and perhaps by members too):
-    /// loads every lane's lazy state first.
+    /// [`Simulation::fold`] of a batch of gathered indices: loads every lane's lazy state
+    /// first, in a loop of independent loads.
     #[inline]
     fn fold_records(&self, batch: &mut Batch, probe: &Probe, best: &mut (f64, u32, u32)) {
         for j in 0..batch.len {
