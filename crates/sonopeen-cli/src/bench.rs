@@ -137,8 +137,9 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         );
         let c = sim.counters();
         println!(
-            "    per collision: {:.3} cell crossings, {:.3} stale entries",
+            "    per collision: {:.3} {}, {:.3} stale entries",
             c.crossings as f64 / n as f64,
+            if sim.uses_neighbour_lists() { "shell exits (neighbour lists)" } else { "cell crossings" },
             c.stale as f64 / n as f64
         );
     }

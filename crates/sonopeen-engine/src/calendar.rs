@@ -102,6 +102,39 @@ impl Calendar {
         }
     }
 
+    /// [`Calendar::set`] for two leaves at once, i and j (i ≠ j): their paths are replayed
+    /// together level by level, and once they meet (at once for two neighbours in the
+    /// renumbered order, whose leaves are close) only one path goes on to the root. The tree
+    /// is the one the two sets in turn would leave.
+    #[inline]
+    pub fn set2(&mut self, i: usize, id_i: u32, t_i: f64, j: usize, id_j: u32, t_j: f64) {
+        debug_assert_ne!(i, j);
+        let (mut a, mut b) = (self.leaves + i, self.leaves + j);
+        let mut win_a = Entry { key: key(t_i), index: i as u32, id: id_i };
+        let mut win_b = Entry { key: key(t_j), index: j as u32, id: id_j };
+        self.node[a] = win_a;
+        self.node[b] = win_b;
+        while a >> 1 != b >> 1 {
+            let (sa, sb) = (self.node[a ^ 1], self.node[b ^ 1]);
+            win_a = select(sa.before(win_a), sa, win_a);
+            win_b = select(sb.before(win_b), sb, win_b);
+            a >>= 1;
+            b >>= 1;
+            self.node[a] = win_a;
+            self.node[b] = win_b;
+        }
+        // Siblings now: their parent holds the better of the two, and so on up.
+        let mut win = select(win_b.before(win_a), win_b, win_a);
+        let mut n = a >> 1;
+        self.node[n] = win;
+        while n > 1 {
+            let sibling = self.node[n ^ 1];
+            win = select(sibling.before(win), sibling, win);
+            n >>= 1;
+            self.node[n] = win;
+        }
+    }
+
     /// The leaf whose event fires next, and its time.
     #[inline]
     pub fn next(&self) -> (usize, f64) {
@@ -144,6 +177,28 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for n in [1, 3, 4, 5, 16, 37, 70] {
             replay(&mut rng, n);
+        }
+    }
+
+    /// Setting two leaves at once leaves the very tree that setting them in turn does.
+    #[test]
+    fn two_at_once_equal_two_in_turn() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        for n in [2, 3, 5, 16, 37, 70] {
+            let mut one = Calendar::new(n);
+            let mut two = Calendar::new(n);
+            for _ in 0..5000 {
+                let (i, j) = (rng.random_range(0..n), rng.random_range(0..n));
+                if i == j {
+                    continue;
+                }
+                let (ti, tj) = (rng.random_range(0..40) as f64, rng.random_range(0..40) as f64);
+                let (ii, ij) = ((n - i) as u32, (n - j) as u32);
+                one.set(i, ii, ti);
+                one.set(j, ij, tj);
+                two.set2(i, ii, ti, j, ij, tj);
+                assert_eq!(format!("{:?}", one.node), format!("{:?}", two.node));
+            }
         }
     }
 

@@ -19,6 +19,7 @@
 //! - [`parts`]: static parts as triangle meshes, with the times of impact of
 //!   `sonopeen-geometry`, indexed in the neighbour grid;
 //! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
+//! - [`shells`]: neighbour lists with a shell, for the dense periodic box;
 //! - [`pairs`]: sphere–sphere times of impact for a whole stencil at once, the hot loop;
 //! - [`sim`]: the engine itself, [`Simulation`];
 //! - [`event`]: what it reports, one [`Collision`] per event, to an [`EventSink`].
@@ -58,6 +59,7 @@ pub mod init;
 pub mod math;
 pub mod pairs;
 pub mod parts;
+pub mod shells;
 pub mod sim;
 pub mod sonotrode;
 

@@ -106,6 +106,14 @@ impl Batch {
         self.t[j] = t;
     }
 
+    /// Appends candidates (at most `LANES` in all), whose lazy states are loaded later.
+    #[inline(always)]
+    pub fn push_indices(&mut self, indices: &[u32]) {
+        let j = self.len;
+        self.index[j..j + indices.len()].copy_from_slice(indices);
+        self.len = j + indices.len();
+    }
+
     /// Appends one candidate, whose lazy state [`Batch::set_lane`] loads later.
     #[inline(always)]
     pub fn push_index(&mut self, index: u32) {

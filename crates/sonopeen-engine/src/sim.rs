@@ -11,11 +11,15 @@
 //!   wall, the cover or the sonotrode), stamped with the partner's collision counter, and
 //! - the time it leaves its cell.
 //!
+//! In the dense periodic box (φ ≥ 0.40) the candidates are the sphere's neighbours instead,
+//! and the bookkeeping event is leaving its shell ([`crate::shells`]).
+//!
 //! An entry whose partner has collided since (its counter moved on) is *stale*: when it
 //! comes up it is dropped and the sphere is predicted afresh. Every prediction is a pure
 //! function of the lazy states involved (a pair is solved at the later of the two time
 //! stamps, a wall from the sphere's own), symmetric in the two spheres of a pair; so a run
-//! resumed from the lazy states alone finds the same events, bit for bit.
+//! resumed from the lazy states alone finds the same events, bit for bit, and so do cells
+//! and neighbour lists, whichever candidates they test.
 //!
 //! ## Collisions
 //! Eqs (1)–(4) of Micoulaut et al. (2006), each with the surface's normal law (constant or
@@ -44,6 +48,7 @@ use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
 use crate::math::{dot, first_entry, flight, sub};
 use crate::pairs::{Batch, Probe};
+use crate::shells::Shells;
 use crate::parts::{Features, NO_FACE};
 use sonopeen_geometry::Parabola;
 use crate::sonotrode::{Plate, Vertical};
@@ -104,7 +109,8 @@ pub struct Counters {
     pub collisions: [u64; 4],
     /// Collisions made elastic by the TC model.
     pub regularised: u64,
-    /// Cell crossings (bookkeeping events, not reported to the sink).
+    /// Cell crossings, or in the dense periodic box shell exits (bookkeeping events, not
+    /// reported to the sink, nor recorded).
     pub crossings: u64,
     /// Stale calendar entries dropped.
     pub stale: u64,
@@ -232,6 +238,22 @@ fn wall_rule(v: [f64; 3], n: [f64; 3], vn: f64, c: f64, ct: f64) -> [f64; 3] {
 /// costs under 1 % of the events' time.
 const RENUMBER_EVENTS_PER_SPHERE: u64 = 8;
 
+/// The packing fraction of the periodic box from which it is predicted from neighbour lists
+/// ([`crate::shells`]) rather than cells: below it, shells are left so often that the new
+/// lists cost more than the pair tests they save. Measured on N = 4000 with δ = 0.25σ: at
+/// φ = 0.30 a shell is left 0.63 times per collision and the lists ran at 0.70 of the cells'
+/// speed; in short runs at 0.35 at about 0.94 of it and at 0.40 at about 1.03; at 0.45 (0.21
+/// exits per collision) at 1.3–1.4 times it.
+const SHELLS_FROM_PHI: f64 = 0.40;
+
+/// Shell radius δ in diameters: the fastest of 0.15–0.3σ on the φ = 0.45 box of N = 4000
+/// (0.25 and 0.28 tied, best of five runs each; 0.2 was 4 % slower, 0.15 15 %). A sphere then
+/// has about 12 neighbours.
+const SHELL_DELTA: f64 = 0.25;
+
+/// The `face` of a shell exit, in a slot's cell-exit fields.
+const SHELL_EXIT: u8 = u8::MAX;
+
 /// Consecutive events at one instant after which a run is declared stalled.
 const STALL_LIMIT: u32 = 1_000_000;
 
@@ -294,6 +316,17 @@ pub struct Simulation {
     pos: Vec<u32>,
     /// Calendar events processed since the last renumbering.
     since_renumber: u64,
+    /// Neighbour lists, in the dense periodic box: its predictions test the listed spheres
+    /// only, and its cells hold the shells' centres, which move only when a sphere leaves its
+    /// shell (its only bookkeeping event, counted as a crossing).
+    shells: Option<Shells>,
+    /// Set when a neighbour list overflowed: the run goes back to cells after this event.
+    shells_overflowed: bool,
+    /// Scratch lists of the candidates of a new shell, and of its new neighbours.
+    candidates: Vec<u32>,
+    joined: Vec<u32>,
+    /// Set while [`Simulation::predict_pair`] predicts: the calendar is filed after both.
+    filing_pair: bool,
 }
 
 impl Simulation {
@@ -328,6 +361,11 @@ impl Simulation {
     }
 
     fn build(config: &Config, time: f64, states: &[LazyState]) -> Simulation {
+        Simulation::build_with(config, time, states, true)
+    }
+
+    /// [`Simulation::build`], with neighbour lists in the dense box only if `listed`.
+    fn build_with(config: &Config, time: f64, states: &[LazyState], listed: bool) -> Simulation {
         let sigma = config.shot.diameter_m;
         let n = states.len();
         let rw = config.domain.centre_radius(sigma);
@@ -357,7 +395,11 @@ impl Simulation {
             }
             Domain::PeriodicBox { packing_fraction } => {
                 let side = init::box_side(config.shot.count, sigma, packing_fraction);
-                (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], [sigma; 3], true, n))
+                // Cells of the shells' reach σ + 2δ; at least three per side, so that the 27
+                // cells round a shell are distinct.
+                let reach = (1.0 + 2.0 * SHELL_DELTA) * sigma * (1.0 + 1e-6);
+                let width = if listed && packing_fraction >= SHELLS_FROM_PHI && side / reach >= 3.0 { reach } else { sigma };
+                (Walls::Box { side, inv_side: 1.0 / side }, Grid::new([0.0; 3], [side; 3], [width; 3], true, n))
             }
         };
         let r = &config.restitution;
@@ -408,7 +450,18 @@ impl Simulation {
             id: (0..n as u32).collect(),
             pos: (0..n as u32).collect(),
             since_renumber: 0,
+            shells: None,
+            shells_overflowed: false,
+            candidates: Vec::new(),
+            joined: Vec::new(),
+            filing_pair: false,
         };
+        // The box's cells were made wide enough for shells only when it is to be listed.
+        if let Walls::Box { side, .. } = walls
+            && sim.grid.width[0] > sigma * (1.0 + 2.0 * SHELL_DELTA)
+        {
+            sim.shells = Some(Shells::new(n, sigma, SHELL_DELTA * sigma, side));
+        }
         let cavity = config.domain.cavity();
         if !config.parts.is_empty() || cavity.is_some() {
             let cover_replaced = config.parts.iter().any(|p| p.closes_top);
@@ -442,10 +495,107 @@ impl Simulation {
             sim.last.push(s.last_collision);
         }
         sim.renumber();
+        if sim.shells.is_some() {
+            sim.make_shells();
+            if sim.shells_overflowed {
+                return Simulation::build_with(config, time, states, false);
+            }
+        }
         for i in 0..n {
             sim.predict(i);
         }
         sim
+    }
+
+    /// Every sphere's first shell, round where it is now (its cell is that of its position
+    /// already), and every pair of neighbours.
+    fn make_shells(&mut self) {
+        let n = self.p.len();
+        let centres: Vec<[f64; 3]> = (0..n).map(|i| self.at(i, self.time).0).collect();
+        let Some(shells) = self.shells.as_mut() else { return };
+        shells.centre = centres;
+        for i in 0..n {
+            let st = self.grid.stencil(self.ucell[i]);
+            for &z in &st[2] {
+                for &y in &st[1] {
+                    for &x in &st[0] {
+                        for &k in self.grid.members(self.grid.linear(x, y, z)) {
+                            let k = k as usize;
+                            if k > i && shells.near(i, k) && !shells.link(i, k) {
+                                self.shells_overflowed = true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Gives sphere i a new shell round where it is now, and the neighbours that go with it
+    /// (taking it out of its old neighbours' lists first). Its cell is the new centre's. A
+    /// list that overflows sets `shells_overflowed`, and the run goes back to cells.
+    fn make_shell(&mut self, i: usize) {
+        let (r, _) = self.at(i, self.time);
+        let c = self.grid.coords_of(r);
+        if c != self.ucell[i] {
+            let (old, new) = (self.p[i].cell as usize, self.grid.index(c).expect("a periodic grid has every cell"));
+            self.grid.remove(old, i as u32);
+            self.grid.insert(new, i as u32);
+            self.p[i].cell = new as u32;
+            self.ucell[i] = c;
+        }
+        let st = self.grid.stencil(c);
+        let Some(shells) = self.shells.as_mut() else { return };
+        shells.centre[i] = r;
+        // The candidates: every sphere listed in the 27 cells round the new centre.
+        let mut candidates = std::mem::take(&mut self.candidates);
+        candidates.clear();
+        for &z in &st[2] {
+            for &y in &st[1] {
+                for &x in &st[0] {
+                    let cell = self.grid.linear(x, y, z);
+                    match self.grid.record(cell) {
+                        // The whole record, with no branch on the count (as in `scan`).
+                        Some(record) => {
+                            let n = candidates.len();
+                            candidates.extend_from_slice(&record[1..]);
+                            candidates.truncate(n + record[0] as usize);
+                        }
+                        None => candidates.extend_from_slice(self.grid.members(cell)),
+                    }
+                }
+            }
+        }
+        let mut joined = std::mem::take(&mut self.joined);
+        self.shells_overflowed |= !shells.link_near(i, &candidates, &mut joined);
+        self.candidates = candidates;
+        self.joined = joined;
+    }
+
+    /// Sphere i's prediction after it got a new shell: its flight has not changed, so its
+    /// best event stands (whether or not that partner is still a neighbour: a pair time is
+    /// an exact contact either way), and only the neighbours that joined are tested, with the
+    /// new shell's exit (as a cell crossing scans only the cells that became adjacent).
+    fn after_new_shell(&mut self, i: usize) {
+        let s = self.slot[i];
+        let mut best = (s.t_event, s.partner, s.partner_count);
+        let shells = self.shells.as_ref().expect("a listed box");
+        let (r, v) = self.at(i, self.time);
+        let t_exit = self.time + crate::shells::exit_time(sub(r, shells.centre[i]), v, shells.delta);
+        let mut batch = self.batch.take().expect("scans do not nest");
+        batch.len = 0;
+        batch.push_indices(&self.joined);
+        let probe = self.probe(i, self.g);
+        self.fold_records(&mut batch, &probe, &mut best);
+        self.batch = Some(batch);
+        self.commit(i, best, t_exit, SHELL_EXIT);
+    }
+
+    /// Rebuilds the engine from the lazy states, keeping the counters.
+    fn rebuild(&mut self, listed: bool) {
+        let counters = self.counters.clone();
+        *self = Simulation::build_with(&self.config, self.time, &self.lazy_states(), listed);
+        self.counters = counters;
     }
 
     /// Renumbers the slots in the order of the cells (row by row, and within a cell in its
@@ -490,6 +640,9 @@ impl Simulation {
         for (new, &id) in self.id.iter().enumerate() {
             self.pos[id as usize] = new as u32;
         }
+        if let Some(shells) = self.shells.as_mut() {
+            shells.permute(&order, &new_of);
+        }
         // Empty only the occupied cells: a chamber has several times more cells than spheres.
         for i in 0..n {
             self.grid.empty(self.p[i].cell as usize);
@@ -499,6 +652,12 @@ impl Simulation {
         }
         self.cal = Calendar::from_leaves(n, |i| (times[i], self.id[i]));
         self.since_renumber = 0;
+    }
+
+    /// Whether pairs are predicted from neighbour lists ([`crate::shells`], the dense
+    /// periodic box) rather than cells; the `crossings` counter then counts shell exits.
+    pub fn uses_neighbour_lists(&self) -> bool {
+        self.shells.is_some()
     }
 
     /// The configuration this simulation runs.
@@ -1110,6 +1269,9 @@ impl Simulation {
     /// first, so the prediction is the same. (Elsewhere the best so far bounds the windows of
     /// the sliding and part searches, which must not change: the plate comes first there.)
     fn predict(&mut self, i: usize) {
+        if self.shells.is_some() {
+            return self.predict_listed(i);
+        }
         let defer_plate = self.plain();
         let mut best = if defer_plate { self.cylinder_walls(i) } else { self.wall_time(i) };
         let (t_cross, face) = self.crossing_time(i);
@@ -1120,13 +1282,52 @@ impl Simulation {
         if defer_plate {
             self.plate_after(i, &mut best);
         }
+        self.commit(i, best, t_cross, face);
+    }
+
+    /// Keeps sphere i's prediction: its earliest event `best` and its cell (or shell) exit,
+    /// and files it in the calendar (unless a pair's two predictions are filed together, in
+    /// [`Simulation::predict_pair`]).
+    #[inline]
+    fn commit(&mut self, i: usize, best: (f64, u32, u32), t_cross: f64, face: u8) {
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
         s.partner = best.1;
         s.partner_count = best.2;
         s.t_cross = t_cross;
         s.face = face;
-        self.cal.set(i, self.id[i], s.t_event.min(t_cross));
+        if !self.filing_pair {
+            self.cal.set(i, self.id[i], s.t_event.min(t_cross));
+        }
+    }
+
+    /// The predictions of spheres i and j after their collision, filed in the calendar
+    /// together ([`Calendar::set2`]): the predictions never read the calendar, so filing
+    /// them after both changes nothing but the cost (two neighbours' paths to the root
+    /// meet low in the tree).
+    fn predict_pair(&mut self, i: usize, j: usize) {
+        self.filing_pair = true;
+        self.predict(i);
+        self.predict(j);
+        self.filing_pair = false;
+        let (si, sj) = (self.slot[i], self.slot[j]);
+        self.cal.set2(i, self.id[i], si.t_event.min(si.t_cross), j, self.id[j], sj.t_event.min(sj.t_cross));
+    }
+
+    /// Full prediction for sphere i in the listed box: its neighbours, and its shell exit
+    /// in place of a cell exit.
+    fn predict_listed(&mut self, i: usize) {
+        let shells = self.shells.as_ref().expect("a listed box");
+        let (r, v) = self.at(i, self.time);
+        let t_exit = self.time + crate::shells::exit_time(sub(r, shells.centre[i]), v, shells.delta);
+        let mut best = (f64::INFINITY, NO_PARTNER, 0);
+        let mut batch = self.batch.take().expect("scans do not nest");
+        batch.len = 0;
+        batch.push_indices(shells.of(i));
+        let probe = self.probe(i, self.g);
+        self.fold_records(&mut batch, &probe, &mut best);
+        self.batch = Some(batch);
+        self.commit(i, best, t_exit, SHELL_EXIT);
     }
 
     /// When sphere i leaves its cell, and through which face.
@@ -1280,6 +1481,17 @@ impl Simulation {
     /// have just become adjacent.
     fn cross(&mut self, i: usize, face: u8) {
         self.counters.crossings += 1;
+        if face == SHELL_EXIT {
+            self.make_shell(i);
+            if self.shells_overflowed {
+                // Some sphere has more neighbours than a list holds (a packing denser than
+                // any fluid): cells from here on, which find the very same events.
+                self.rebuild(false);
+            } else {
+                self.after_new_shell(i);
+            }
+            return;
+        }
         let a = (face / 2) as usize;
         let dir = if face % 2 == 0 { -1 } else { 1 };
         let old = self.p[i].cell as usize;
@@ -1432,8 +1644,7 @@ impl Simulation {
                 self.wall_contact(k, t, sink);
             }
         }
-        self.predict(i);
-        self.predict(j);
+        self.predict_pair(i, j);
     }
 
     fn set_resting(&mut self, i: usize, resting: bool) {
@@ -2078,6 +2289,64 @@ mod tests {
             if name.starts_with("held") {
                 assert!(plain.lazy_states().iter().any(|s| s.resting), "{name}: spheres rest");
             }
+        }
+    }
+
+    /// Neighbour lists change no event: the dense box predicted from its neighbour lists
+    /// reports the very collisions (to the bit) and ends in the very lazy states as the same
+    /// box predicted from cells alone, through renumberings and tens of thousands of shell
+    /// exits; and the lists stay symmetric and hold every pair of near shells.
+    #[test]
+    fn neighbour_lists_change_no_event() {
+        let mut config = chamber(500, 1.0, 0.0);
+        config.domain = Domain::PeriodicBox { packing_fraction: 0.45 };
+        config.gravity = Gravity { g_m_s2: 0.0 };
+        config.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
+        config.collapse = Collapse { tc_s: 0.0 };
+        let start = Simulation::new(&config).unwrap();
+        let states = start.lazy_states();
+        let mut listed = Simulation::build_with(&config, 0.0, &states, true);
+        let mut cells = Simulation::build_with(&config, 0.0, &states, false);
+        assert!(listed.shells.is_some() && cells.shells.is_none());
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        listed.run_until(0.08, &mut a).unwrap();
+        cells.run_until(0.08, &mut b).unwrap();
+        assert!(a.len() > 100_000, "{} collisions", a.len());
+        assert!(listed.shells.is_some(), "no list overflowed");
+        assert!(listed.counters().crossings > 20_000, "{} shell exits", listed.counters().crossings);
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
+        }
+        assert_eq!(format!("{:?}", listed.lazy_states()), format!("{:?}", cells.lazy_states()));
+        // Symmetric, and complete: every pair of spheres whose shells are near is listed.
+        let shells = listed.shells.as_ref().unwrap();
+        let n = listed.len();
+        for i in 0..n {
+            for k in 0..n {
+                let listed_ik = shells.of(i).contains(&(k as u32));
+                assert_eq!(listed_ik, shells.of(k).contains(&(i as u32)), "{i} {k}");
+                if i != k {
+                    assert_eq!(listed_ik, shells.near(i, k), "{i} {k}");
+                }
+            }
+        }
+        // Every sphere is inside its shell.
+        for i in 0..n {
+            let (r, _) = listed.at(i, listed.time);
+            let d = sub(r, shells.centre[i]);
+            assert!(dot(d, d).sqrt() <= shells.delta * (1.0 + 1e-12), "sphere {i} outside its shell");
+        }
+        // A list that overflows (here with room for 13 neighbours, where some spheres have
+        // up to 17) sends the run back to cells, with the very same events.
+        let mut crowded = Simulation::build_with(&config, 0.0, &states, true);
+        crowded.shells.as_mut().unwrap().limit = 13;
+        let mut c = Vec::new();
+        crowded.run_until(0.08, &mut c).unwrap();
+        assert!(crowded.shells.is_none(), "a list overflowed");
+        assert_eq!(c.len(), b.len());
+        for (x, y) in c.iter().zip(&b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
         }
     }
 }

@@ -160,6 +160,49 @@ fn a_cut_off_recording_resumes_to_the_uninterrupted_file_bit_for_bit() {
     assert!(std::fs::read(&path).unwrap() == whole, "a resumed Ctrl-C stop differs from the uninterrupted run");
 }
 
+/// The dense periodic box, predicted from neighbour lists: a resumed run makes its shells
+/// afresh round where the spheres are at the keyframe, where the uninterrupted run's shells
+/// lie wherever each sphere last left one, but shells decide which pairs are tested, never
+/// when a collision happens, and the resumed file is the uninterrupted one byte for byte.
+#[test]
+fn a_cut_off_recording_of_the_dense_box_resumes_bit_for_bit() {
+    let toml = r#"
+[domain]
+kind = "periodic_box"
+packing_fraction = 0.45
+[shot]
+count = 500
+diameter_m = 0.003
+[gravity]
+g_m_s2 = 0.0
+[restitution]
+pair = { law = "constant", c = 1.0 }
+side_wall = { law = "constant", c = 1.0 }
+cover = { law = "constant", c = 1.0 }
+sonotrode = { law = "constant", c = 1.0 }
+[collapse]
+tc_s = 0.0
+[run]
+seed = 5
+duration_s = 0.04
+warmup_s = 0.0
+"#;
+    let cfg = sonopeen_config::load(sonopeen_config::Source::Text { toml, origin: "dense box" }, &[]).unwrap();
+    let options = RecorderOptions { keyframe_interval_s: 0.01, chunk_size_bytes: 64 << 10, ..RecorderOptions::default() };
+    let whole_path = temp("resume-box-whole.mcap");
+    session::record(&cfg, &whole_path, &options, 0.002, &mut ()).unwrap();
+    let whole = std::fs::read(&whole_path).unwrap();
+    let rec = Recording::open(&whole_path).unwrap();
+    assert!(rec.collisions().count() > 50_000);
+    drop(rec);
+    for (k, fraction) in [0.4, 0.85].into_iter().enumerate() {
+        let path = temp(&format!("resume-box-cut-{k}.mcap"));
+        std::fs::write(&path, &whole[..(whole.len() as f64 * fraction) as usize]).unwrap();
+        session::resume(&path, 0.002, &mut ()).unwrap();
+        assert!(std::fs::read(&path).unwrap() == whole, "the box resumed from a cut at {fraction} differs");
+    }
+}
+
 #[test]
 fn repair_rewrites_a_cut_off_file_with_its_summary() {
     let cfg = config("table1-n200", 0.2);
