@@ -308,3 +308,28 @@ fn shot_on_a_slope_slides_off_it_without_chattering() {
     assert_eq!(held, 100);
     assert!(c.max_overlap_sigma < 1e-9, "{}", c.max_overlap_sigma);
 }
+
+#[test]
+fn shot_resting_on_held_shot_stops_with_an_error_that_says_so() {
+    // Not modelled yet: 200 spheres of the §3.1 preset in a chamber of R = 20 mm (more than
+    // one layer of shot) on a still floor, with tangential restitution c_T = 5/7 on every
+    // surface, settle until a sphere comes to rest against one that the floor holds, at
+    // zero normal speed with gravity pressing them together; every prediction then finds
+    // that contact again at the same instant. The run must stop with an error that names
+    // the two spheres and says what to change, not hang or panic.
+    let ct = "0.7142857142857143";
+    let sets: Vec<String> = ["sonotrode.amplitude_m=0", "domain.radius_m=0.02", "restitution.sonotrode.c=0.91", "restitution.side_wall.c=0.91", "run.warmup_s=0"]
+        .map(String::from)
+        .into_iter()
+        .chain(["pair", "side_wall", "cover", "sonotrode"].map(|s| format!("restitution.{s}.tangential={ct}")))
+        .collect();
+    let cfg = sonopeen_config::load(sonopeen_config::Source::Preset("sec3.1-cw0.60"), &sets).unwrap();
+    let mut sim = Simulation::new(&cfg).unwrap();
+    let err = sim.run_until(2.0, &mut ()).expect_err("shot resting on held shot stalls");
+    let sonopeen_engine::EngineError::Stalled { time, partner, cause, .. } = err.clone();
+    assert!(time > 0.1 && time < 2.0, "{time}");
+    assert!(partner.is_some(), "{err}");
+    assert_eq!(cause, sonopeen_engine::StallCause::RestingOnHeldShot, "{err}");
+    let message = err.to_string();
+    assert!(message.contains("one layer") && message.contains("sonotrode.amplitude_m > 0") && !message.contains("tc_s"), "{message}");
+}

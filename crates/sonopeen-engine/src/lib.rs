@@ -67,4 +67,4 @@ pub use config::{Config, ConfigError};
 pub use parts::Part;
 pub use estimate::Estimate;
 pub use event::{Collision, EventKind, EventSink, State};
-pub use sim::{Counters, EngineError, LazyState, Simulation};
+pub use sim::{Counters, EngineError, LazyState, Simulation, StallCause};

@@ -150,19 +150,55 @@ impl Counters {
 #[derive(Clone, Debug, PartialEq)]
 pub enum EngineError {
     /// Events keep occurring at one instant without the state changing: a sphere has come
-    /// to rest against a surface with zero restitution, which instantaneous hard-sphere
+    /// to rest against a surface or another sphere, which instantaneous hard-sphere
     /// collisions cannot resolve.
-    Stalled { time: f64, sphere: u32 },
+    Stalled {
+        time: f64,
+        sphere: u32,
+        /// The other sphere of the endless contact, if it is one.
+        partner: Option<u32>,
+        /// Why, as far as the engine can tell.
+        cause: StallCause,
+    },
+}
+
+/// What keeps a stalled run at one instant ([`EngineError::Stalled`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StallCause {
+    /// No TC model (t_c = 0): an inelastic collapse onto a contact.
+    NoCollapseModel,
+    /// A sphere rests against one that the floor or a face holds: the engine holds shot on
+    /// supports, not shot on other shot (a bed deeper than one layer on a static support
+    /// comes to that: it stalls with tangential restitution, and chatters without).
+    RestingOnHeldShot,
+    /// A resting contact that the TC model does not resolve.
+    RestingContact,
 }
 
 impl fmt::Display for EngineError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            EngineError::Stalled { time, sphere } => write!(
-                f,
-                "the simulation stalled at t = {time} s: sphere {sphere} collides endlessly at one instant \
-                 (resting contact). Raise the restitution coefficients above 0 or set collapse.tc_s > 0"
-            ),
+            EngineError::Stalled { time, sphere, partner, cause } => {
+                write!(f, "the simulation stalled at t = {time} s: sphere {sphere} collides endlessly at one instant")?;
+                if let Some(k) = partner {
+                    write!(f, " with sphere {k}")?;
+                }
+                match cause {
+                    StallCause::NoCollapseModel => write!(
+                        f,
+                        " (an inelastic collapse). Set collapse.tc_s > 0 (the TC model; the paper's 1 µs) or raise the restitution coefficients"
+                    ),
+                    StallCause::RestingOnHeldShot => write!(
+                        f,
+                        ": one rests on shot that a static support holds, which is not modelled yet (a bed deeper than one layer \
+                         on a still floor or face). Use fewer spheres than one layer covers, or a moving sonotrode \
+                         (sonotrode.amplitude_m > 0)"
+                    ),
+                    StallCause::RestingContact => {
+                        write!(f, " (a resting contact the TC model does not resolve). Raise the restitution coefficients or collapse.tc_s")
+                    }
+                }
+            }
         }
     }
 }
@@ -892,7 +928,7 @@ impl Simulation {
             if t == self.stall.0 {
                 self.stall.1 += 1;
                 if self.stall.1 > STALL_LIMIT {
-                    return Err(EngineError::Stalled { time: t, sphere: self.id[i] });
+                    return Err(self.stalled(i, t));
                 }
             } else {
                 self.stall = (t, 0);
@@ -904,6 +940,21 @@ impl Simulation {
             self.time = t_end;
         }
         Ok(true)
+    }
+
+    /// The error of a run stalled at t on sphere i's entry, with what the engine can tell of
+    /// its cause.
+    fn stalled(&self, i: usize, t: f64) -> EngineError {
+        let k = self.slot[i].partner as usize;
+        let partner = (k < self.p.len()).then_some(k);
+        let cause = if self.tc <= 0.0 {
+            StallCause::NoCollapseModel
+        } else if partner.is_some_and(|k| self.resting[i] || self.resting[k]) {
+            StallCause::RestingOnHeldShot
+        } else {
+            StallCause::RestingContact
+        };
+        EngineError::Stalled { time: t, sphere: self.id[i], partner: partner.map(|k| self.id[k]), cause }
     }
 
     /// Processes events until `count` collisions have been reported (or `t_max` is passed).
