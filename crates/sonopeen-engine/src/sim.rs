@@ -283,8 +283,8 @@ const RENUMBER_EVENTS_PER_SPHERE: u64 = 8;
 const SHELLS_FROM_PHI: f64 = 0.40;
 
 /// Shell radius δ in diameters: the fastest of 0.15–0.3σ on the φ = 0.45 box of N = 4000
-/// (0.25 and 0.28 tied, best of five runs each; 0.2 was 4 % slower, 0.15 15 %). A sphere then
-/// has about 12 neighbours.
+/// (0.25 and 0.28 tied, best of five runs each, 0.2 was 4 % slower and 0.3 1 %; 0.15 was
+/// 15–30 % slower in single runs). A sphere then has about 12 neighbours.
 const SHELL_DELTA: f64 = 0.25;
 
 /// The `face` of a shell exit, in a slot's cell-exit fields.
