@@ -89,9 +89,15 @@ impl Calendar {
     /// Sets the event time of the particle in leaf i, whose identity is `id`.
     #[inline]
     pub fn set(&mut self, i: usize, id: u32, t: f64) {
-        let mut n = self.leaves + i;
-        let mut win = Entry { key: key(t), index: i as u32, id };
+        let n = self.leaves + i;
+        let win = Entry { key: key(t), index: i as u32, id };
         self.node[n] = win;
+        self.replay(n, win);
+    }
+
+    /// Replays the tournament from node n, which holds `win`, to the root.
+    #[inline(always)]
+    fn replay(&mut self, mut n: usize, mut win: Entry) {
         while n > 1 {
             let sibling = self.node[n ^ 1];
             // Which of two siblings fires first is a coin toss, which a branch would
@@ -124,15 +130,9 @@ impl Calendar {
             self.node[b] = win_b;
         }
         // Siblings now: their parent holds the better of the two, and so on up.
-        let mut win = select(win_b.before(win_a), win_b, win_a);
-        let mut n = a >> 1;
-        self.node[n] = win;
-        while n > 1 {
-            let sibling = self.node[n ^ 1];
-            win = select(sibling.before(win), sibling, win);
-            n >>= 1;
-            self.node[n] = win;
-        }
+        let win = select(win_b.before(win_a), win_b, win_a);
+        self.node[a >> 1] = win;
+        self.replay(a >> 1, win);
     }
 
     /// The leaf whose event fires next, and its time.

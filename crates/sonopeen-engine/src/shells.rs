@@ -59,26 +59,20 @@ impl Shells {
         &l[1..1 + l[0] as usize]
     }
 
-    /// Takes sphere i out of its neighbours' lists and empties its own.
-    pub fn clear(&mut self, i: usize) {
-        let l = self.list[i];
-        for &k in &l[1..1 + l[0] as usize] {
-            self.unlink(k as usize, i);
-        }
-        self.list[i][0] = 0;
-    }
-
     /// Whether the shells of i and k overlap after growing by σ: |cᵢ − c_k| < σ + 2δ under
-    /// the minimum image.
-    #[inline(always)]
-    pub fn near(&self, i: usize, k: usize) -> bool {
+    /// the minimum image (what [`Shells::link_near`] computes for a whole list of candidates;
+    /// the tests' reference).
+    #[cfg(test)]
+    pub(crate) fn near(&self, i: usize, k: usize) -> bool {
         let (a, b) = (self.centre[i], self.centre[k]);
         let d = [0, 1, 2].map(|x| crate::pairs::min_image(b[x] - a[x], self.side, self.inv_side));
         dot(d, d) < self.reach2
     }
 
-    /// Makes i and k neighbours; false, changing nothing, if either list is full.
-    pub fn link(&mut self, i: usize, k: usize) -> bool {
+    /// Makes i and k neighbours; false, changing nothing, if either list is full (the tests
+    /// build lists with it).
+    #[cfg(test)]
+    pub(crate) fn link(&mut self, i: usize, k: usize) -> bool {
         let (ni, nk) = (self.list[i][0] as usize, self.list[k][0] as usize);
         if ni >= self.limit || nk >= self.limit {
             return false;
@@ -90,16 +84,17 @@ impl Shells {
         true
     }
 
-    /// Makes the spheres of `candidates` whose shells are near i's ([`Shells::near`]; i itself
-    /// may be among them) its neighbours, in place of its old ones, putting the new ones in
-    /// `joined` ([`Shells::renew`]); false if a list overflowed. The distances are computed first, with no branch, then the
-    /// near ones kept (about one candidate in eight: a branch on each would mispredict).
+    /// Makes the spheres of `candidates` whose shells are near i's (|cᵢ − c_k| < σ + 2δ under
+    /// the minimum image; i itself may be among them) its neighbours, in place of its old
+    /// ones, putting the new ones in `joined` ([`Shells::renew`]); false if a list overflowed.
+    /// The distances are computed first, with no branch, then the near ones kept (about one
+    /// candidate in eight: a branch on each would mispredict).
     pub fn link_near(&mut self, i: usize, candidates: &[u32], joined: &mut Vec<u32>) -> bool {
         let c = self.centre[i];
         let mut near = [0u32; 2 * CAP + 2];
         let mut m = 0;
         for chunk in candidates.chunks(CAP + 1) {
-            // Gathered into columns first, so that the distances are computed four at a time.
+            // Gathered into columns first, so that the distances are computed in vector lanes.
             let mut col = [[0.0f64; CAP + 1]; 3];
             for (j, &k) in chunk.iter().enumerate() {
                 let b = self.centre[k as usize];
@@ -246,7 +241,8 @@ mod tests {
         for (i, k) in [(0, 1), (0, 2), (3, 0), (4, 2)] {
             assert!(s.link(i, k));
         }
-        s.clear(0);
+        // No candidates: sphere 0 leaves every list.
+        s.link_near(0, &[], &mut Vec::new());
         assert!(s.of(0).is_empty());
         assert!(s.of(1).is_empty() && s.of(3).is_empty());
         assert_eq!(s.of(2), &[4]);

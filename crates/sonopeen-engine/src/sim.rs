@@ -361,8 +361,6 @@ pub struct Simulation {
     /// Scratch lists of the candidates of a new shell, and of its new neighbours.
     candidates: Vec<u32>,
     joined: Vec<u32>,
-    /// Set while [`Simulation::predict_pair`] predicts: the calendar is filed after both.
-    filing_pair: bool,
 }
 
 impl Simulation {
@@ -490,7 +488,6 @@ impl Simulation {
             shells_overflowed: false,
             candidates: Vec::new(),
             joined: Vec::new(),
-            filing_pair: false,
         };
         // The box's cells were made wide enough for shells only when it is to be listed.
         if let Walls::Box { side, .. } = walls
@@ -551,25 +548,13 @@ impl Simulation {
         let Some(shells) = self.shells.as_mut() else { return };
         shells.centre = centres;
         for i in 0..n {
-            let st = self.grid.stencil(self.ucell[i]);
-            for &z in &st[2] {
-                for &y in &st[1] {
-                    for &x in &st[0] {
-                        for &k in self.grid.members(self.grid.linear(x, y, z)) {
-                            let k = k as usize;
-                            if k > i && shells.near(i, k) && !shells.link(i, k) {
-                                self.shells_overflowed = true;
-                            }
-                        }
-                    }
-                }
-            }
+            self.list_neighbours(i);
         }
     }
 
     /// Gives sphere i a new shell round where it is now, and the neighbours that go with it
-    /// (taking it out of its old neighbours' lists first). Its cell is the new centre's. A
-    /// list that overflows sets `shells_overflowed`, and the run goes back to cells.
+    /// (those that are no longer near drop it). Its cell is the new centre's. A list that
+    /// overflows sets `shells_overflowed`, and the run goes back to cells.
     fn make_shell(&mut self, i: usize) {
         let (r, _) = self.at(i, self.time);
         let c = self.grid.coords_of(r);
@@ -580,10 +565,19 @@ impl Simulation {
             self.p[i].cell = new as u32;
             self.ucell[i] = c;
         }
-        let st = self.grid.stencil(c);
+        if let Some(shells) = self.shells.as_mut() {
+            shells.centre[i] = r;
+        }
+        self.list_neighbours(i);
+    }
+
+    /// Makes the spheres whose shells are near sphere i's its neighbours, from the 27 cells
+    /// round its shell's centre ([`Shells::link_near`]), keeping those that joined in
+    /// `joined`.
+    fn list_neighbours(&mut self, i: usize) {
+        let st = self.grid.stencil(self.ucell[i]);
         let Some(shells) = self.shells.as_mut() else { return };
-        shells.centre[i] = r;
-        // The candidates: every sphere listed in the 27 cells round the new centre.
+        // The candidates: every sphere listed in the 27 cells round the centre.
         let mut candidates = std::mem::take(&mut self.candidates);
         candidates.clear();
         for &z in &st[2] {
@@ -614,23 +608,14 @@ impl Simulation {
     /// new shell's exit (as a cell crossing scans only the cells that became adjacent).
     fn after_new_shell(&mut self, i: usize) {
         let s = self.slot[i];
-        let mut best = (s.t_event, s.partner, s.partner_count);
-        let shells = self.shells.as_ref().expect("a listed box");
-        let (r, v) = self.at(i, self.time);
-        let t_exit = self.time + crate::shells::exit_time(sub(r, shells.centre[i]), v, shells.delta);
-        let mut batch = self.batch.take().expect("scans do not nest");
-        batch.len = 0;
-        batch.push_indices(&self.joined);
-        let probe = self.probe(i, self.g);
-        self.fold_records(&mut batch, &probe, &mut best);
-        self.batch = Some(batch);
-        self.commit(i, best, t_exit, SHELL_EXIT);
+        self.test_listed(i, (s.t_event, s.partner, s.partner_count), true);
+        self.file(i);
     }
 
-    /// Rebuilds the engine from the lazy states, keeping the counters.
-    fn rebuild(&mut self, listed: bool) {
+    /// Rebuilds the engine on cells from the lazy states, keeping the counters.
+    fn fall_back_to_cells(&mut self) {
         let counters = self.counters.clone();
-        *self = Simulation::build_with(&self.config, self.time, &self.lazy_states(), listed);
+        *self = Simulation::build_with(&self.config, self.time, &self.lazy_states(), false);
         self.counters = counters;
     }
 
@@ -1320,6 +1305,12 @@ impl Simulation {
     /// first, so the prediction is the same. (Elsewhere the best so far bounds the windows of
     /// the sliding and part searches, which must not change: the plate comes first there.)
     fn predict(&mut self, i: usize) {
+        self.predict_unfiled(i);
+        self.file(i);
+    }
+
+    /// [`Simulation::predict`] without filing the prediction in the calendar.
+    fn predict_unfiled(&mut self, i: usize) {
         if self.shells.is_some() {
             return self.predict_listed(i);
         }
@@ -1333,23 +1324,39 @@ impl Simulation {
         if defer_plate {
             self.plate_after(i, &mut best);
         }
-        self.commit(i, best, t_cross, face);
+        self.keep(i, best, t_cross, face);
     }
 
-    /// Keeps sphere i's prediction: its earliest event `best` and its cell (or shell) exit,
-    /// and files it in the calendar (unless a pair's two predictions are filed together, in
-    /// [`Simulation::predict_pair`]).
+    /// Keeps sphere i's prediction in its slot: its earliest event `best` and its cell (or
+    /// shell) exit.
     #[inline]
-    fn commit(&mut self, i: usize, best: (f64, u32, u32), t_cross: f64, face: u8) {
+    fn keep(&mut self, i: usize, best: (f64, u32, u32), t_cross: f64, face: u8) {
         let s = &mut self.slot[i];
         s.t_event = best.0.max(self.time);
         s.partner = best.1;
         s.partner_count = best.2;
         s.t_cross = t_cross;
         s.face = face;
-        if !self.filing_pair {
-            self.cal.set(i, self.id[i], s.t_event.min(t_cross));
-        }
+    }
+
+    /// The calendar time of sphere i's slot: its next event or cell (shell) exit.
+    #[inline]
+    fn due(&self, i: usize) -> f64 {
+        let s = &self.slot[i];
+        s.t_event.min(s.t_cross)
+    }
+
+    /// Files sphere i's slot in the calendar.
+    #[inline]
+    fn file(&mut self, i: usize) {
+        self.cal.set(i, self.id[i], self.due(i));
+    }
+
+    /// [`Simulation::keep`], then [`Simulation::file`].
+    #[inline]
+    fn commit(&mut self, i: usize, best: (f64, u32, u32), t_cross: f64, face: u8) {
+        self.keep(i, best, t_cross, face);
+        self.file(i);
     }
 
     /// The predictions of spheres i and j after their collision, filed in the calendar
@@ -1357,28 +1364,30 @@ impl Simulation {
     /// them after both changes nothing but the cost (two neighbours' paths to the root
     /// meet low in the tree).
     fn predict_pair(&mut self, i: usize, j: usize) {
-        self.filing_pair = true;
-        self.predict(i);
-        self.predict(j);
-        self.filing_pair = false;
-        let (si, sj) = (self.slot[i], self.slot[j]);
-        self.cal.set2(i, self.id[i], si.t_event.min(si.t_cross), j, self.id[j], sj.t_event.min(sj.t_cross));
+        self.predict_unfiled(i);
+        self.predict_unfiled(j);
+        self.cal.set2(i, self.id[i], self.due(i), j, self.id[j], self.due(j));
     }
 
     /// Full prediction for sphere i in the listed box: its neighbours, and its shell exit
-    /// in place of a cell exit.
+    /// in place of a cell exit (kept, not filed).
     fn predict_listed(&mut self, i: usize) {
+        self.test_listed(i, (f64::INFINITY, NO_PARTNER, 0), false);
+    }
+
+    /// Tests sphere i against its neighbours, or only those that have just joined, for a
+    /// pair earlier than `best`, and keeps the result with the exit of its shell.
+    fn test_listed(&mut self, i: usize, mut best: (f64, u32, u32), joined_only: bool) {
         let shells = self.shells.as_ref().expect("a listed box");
         let (r, v) = self.at(i, self.time);
         let t_exit = self.time + crate::shells::exit_time(sub(r, shells.centre[i]), v, shells.delta);
-        let mut best = (f64::INFINITY, NO_PARTNER, 0);
         let mut batch = self.batch.take().expect("scans do not nest");
         batch.len = 0;
-        batch.push_indices(shells.of(i));
+        batch.push_indices(if joined_only { &self.joined } else { shells.of(i) });
         let probe = self.probe(i, self.g);
         self.fold_records(&mut batch, &probe, &mut best);
         self.batch = Some(batch);
-        self.commit(i, best, t_exit, SHELL_EXIT);
+        self.keep(i, best, t_exit, SHELL_EXIT);
     }
 
     /// When sphere i leaves its cell, and through which face.
@@ -1537,7 +1546,7 @@ impl Simulation {
             if self.shells_overflowed {
                 // Some sphere has more neighbours than a list holds (a packing denser than
                 // any fluid): cells from here on, which find the very same events.
-                self.rebuild(false);
+                self.fall_back_to_cells();
             } else {
                 self.after_new_shell(i);
             }
@@ -1576,13 +1585,7 @@ impl Simulation {
         if !self.features.is_empty() {
             self.part_time(i, &mut best, t_cross);
         }
-        let s = &mut self.slot[i];
-        s.t_event = best.0.max(self.time);
-        s.partner = best.1;
-        s.partner_count = best.2;
-        s.t_cross = t_cross;
-        s.face = face;
-        self.cal.set(i, self.id[i], s.t_event.min(t_cross));
+        self.commit(i, best, t_cross, face);
     }
 
     /// Brings sphere i's lazy state to time t.
