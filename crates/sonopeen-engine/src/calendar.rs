@@ -135,6 +135,47 @@ impl Calendar {
         self.replay(a >> 1, win);
     }
 
+    /// The leaf that would fire next were leaves i and j (j = i for one leaf) set to +∞,
+    /// read without changing the tree: the best of the nodes that hang off their paths to
+    /// the root. Below the node where the two paths meet, those are the siblings along both
+    /// paths; above it, the siblings along the one path left. (These are the nodes that
+    /// [`Calendar::set2`] of the same leaves reads.)
+    #[inline]
+    pub fn next_without(&self, i: usize, j: usize) -> usize {
+        let (mut a, mut b) = (self.leaves + i, self.leaves + j);
+        let mut best = Entry { key: key(f64::INFINITY), index: 0, id: u32::MAX };
+        if a != b {
+            while a >> 1 != b >> 1 {
+                let (sa, sb) = (self.node[a ^ 1], self.node[b ^ 1]);
+                best = select(sa.before(best), sa, best);
+                best = select(sb.before(best), sb, best);
+                a >>= 1;
+                b >>= 1;
+            }
+            // a and b are siblings: both hang on the paths, so neither counts.
+            a >>= 1;
+        }
+        while a > 1 {
+            let s = self.node[a ^ 1];
+            best = select(s.before(best), s, best);
+            a >>= 1;
+        }
+        best.index as usize
+    }
+
+    /// Asks for the lowest eight levels of leaf i's path to the root, which a large
+    /// calendar cannot keep in cache (the levels above them are 16 kB and less), ahead of a
+    /// replay or a [`Calendar::next_without`] from that leaf. Node n and its sibling share a
+    /// cache line.
+    #[inline]
+    pub fn prefetch_path(&self, i: usize) {
+        let mut n = self.leaves + i;
+        for _ in 0..8 {
+            crate::prefetch::prefetch_ptr(self.node.as_ptr().wrapping_add(n));
+            n >>= 1;
+        }
+    }
+
     /// The leaf whose event fires next, and its time.
     #[inline]
     pub fn next(&self) -> (usize, f64) {
@@ -198,6 +239,32 @@ mod tests {
                 one.set(j, ij, tj);
                 two.set2(i, ii, ti, j, ij, tj);
                 assert_eq!(format!("{:?}", one.node), format!("{:?}", two.node));
+            }
+        }
+    }
+
+    /// The leaf that would fire next without i and j is the earliest of the others (ties to
+    /// the smaller identity), found by brute force.
+    #[test]
+    fn next_without_skips_the_two_leaves() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for n in [2, 3, 5, 16, 37, 70, 1000] {
+            let mut cal = Calendar::new(n);
+            let mut t = vec![f64::INFINITY; n];
+            for _ in 0..3000 {
+                let i = rng.random_range(0..n);
+                t[i] = rng.random_range(0..60) as f64;
+                cal.set(i, (n - 1 - i) as u32, t[i]);
+                let (a, b) = (rng.random_range(0..n), rng.random_range(0..n));
+                let others = (0..n).filter(|&k| k != a && k != b);
+                // The smallest time, then the largest leaf (identities run backwards).
+                let expected = others.min_by(|&x, &y| t[x].total_cmp(&t[y]).then(y.cmp(&x)));
+                let got = cal.next_without(a, b);
+                match expected {
+                    Some(k) if t[k].is_finite() => assert_eq!(got, k, "n {n}, without {a} and {b}"),
+                    // Nothing else is due: the answer is some leaf with an infinite time.
+                    _ => assert!(got < n && (!t[got].is_finite() || got == a || got == b)),
+                }
             }
         }
     }

@@ -145,6 +145,23 @@ impl Grid {
         out
     }
 
+    /// Asks for the records of the 27 cells round unbounded coordinates `c` ([`Grid::stencil`]),
+    /// ahead of a scan of them.
+    #[inline]
+    pub fn prefetch_stencil(&self, c: [i32; 3]) {
+        let st = self.stencil(c);
+        for &z in &st[2] {
+            for &y in &st[1] {
+                for &x in &st[0] {
+                    if x >= 0 && y >= 0 && z >= 0 {
+                        let base = self.linear(x, y, z) * (self.cap + 1);
+                        crate::prefetch::prefetch_ptr(self.list.as_ptr().wrapping_add(base));
+                    }
+                }
+            }
+        }
+    }
+
     /// The list index of in-range list coordinates.
     #[inline(always)]
     pub fn linear(&self, x: i32, y: i32, z: i32) -> usize {

@@ -21,6 +21,7 @@
 //! - [`cells`] and [`calendar`]: the neighbour grid and the event queue;
 //! - [`shells`]: neighbour lists with a shell, for the dense periodic box;
 //! - [`pairs`]: sphere–sphere times of impact for a whole stencil at once, the hot loop;
+//! - [`prefetch`]: fetching the next event's data ahead, in systems larger than the caches;
 //! - [`sim`]: the engine itself, [`Simulation`];
 //! - [`event`]: what it reports, one [`Collision`] per event, to an [`EventSink`].
 //!
@@ -59,6 +60,7 @@ pub mod init;
 pub mod math;
 pub mod pairs;
 pub mod parts;
+pub mod prefetch;
 pub mod shells;
 pub mod sim;
 pub mod sonotrode;

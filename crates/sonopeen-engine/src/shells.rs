@@ -52,6 +52,17 @@ impl Shells {
         Shells { delta, reach2: reach * reach, side, inv_side: 1.0 / side, centre: vec![[0.0; 3]; n], list: vec![[0; CAP + 1]; n], mark: vec![0; n], stamp: 0, limit: CAP }
     }
 
+    /// Asks for sphere i's list (128 bytes, on two or three cache lines) and its shell's
+    /// centre.
+    #[inline]
+    pub fn prefetch(&self, i: usize) {
+        let l = &self.list[i];
+        for k in [0, CAP / 2, CAP] {
+            crate::prefetch::prefetch(&l[k]);
+        }
+        crate::prefetch::prefetch(&self.centre[i]);
+    }
+
     /// The neighbours of sphere i.
     #[inline(always)]
     pub fn of(&self, i: usize) -> &[u32] {

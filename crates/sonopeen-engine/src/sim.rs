@@ -48,6 +48,7 @@ use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
 use crate::math::{dot, first_entry, flight, sub};
 use crate::pairs::{Batch, Probe};
+use crate::prefetch::prefetch;
 use crate::shells::Shells;
 use crate::parts::{Features, NO_FACE};
 use sonopeen_geometry::Parabola;
@@ -290,6 +291,14 @@ const SHELL_DELTA: f64 = 0.25;
 /// The `face` of a shell exit, in a slot's cell-exit fields.
 const SHELL_EXIT: u8 = u8::MAX;
 
+/// Spheres from which each event prefetches what it and the next event will read
+/// ([`Simulation::fetch_ahead`]): past about 25 000 spheres (some 6 MB of per-sphere arrays)
+/// they leave the last-level cache that this machine gives one core. Measured on the box at
+/// φ = 0.30, the same run with and without, alternating in one process: 0.98 times as fast
+/// with it at N = 16 000, 1.06 at 32 000, 1.40 at 64 000 and 1.3–1.4 at 108 000; at N = 4000
+/// and in the chambers of 1000 and 8000 spheres, all in cache, it cost 7–17 %.
+const FETCH_AHEAD_FROM: usize = 24_000;
+
 /// Consecutive events at one instant after which a run is declared stalled.
 const STALL_LIMIT: u32 = 1_000_000;
 
@@ -356,6 +365,8 @@ pub struct Simulation {
     /// only, and its cells hold the shells' centres, which move only when a sphere leaves its
     /// shell (its only bookkeeping event, counted as a crossing).
     shells: Option<Shells>,
+    /// Whether each event prefetches the next one's data ([`FETCH_AHEAD_FROM`]).
+    fetch_ahead: bool,
     /// Set when a neighbour list overflowed: the run goes back to cells after this event.
     shells_overflowed: bool,
     /// Scratch lists of the candidates of a new shell, and of its new neighbours.
@@ -484,6 +495,7 @@ impl Simulation {
             id: (0..n as u32).collect(),
             pos: (0..n as u32).collect(),
             since_renumber: 0,
+            fetch_ahead: n >= FETCH_AHEAD_FROM,
             shells: None,
             shells_overflowed: false,
             candidates: Vec::new(),
@@ -919,12 +931,51 @@ impl Simulation {
                 self.stall = (t, 0);
             }
             self.time = t;
+            if self.fetch_ahead {
+                self.fetch_ahead(i);
+            }
             self.process(i, t, sink);
         }
         if t_end > self.time {
             self.time = t_end;
         }
         Ok(true)
+    }
+
+    /// Prefetches ([`crate::prefetch`]), as sphere i's event begins, what this event and
+    /// the next will read from memory that a large system cannot keep in cache:
+    ///
+    /// - for this event, its partner's slot, state, cell and calendar path, and the records
+    ///   of i's 27 cells (or i's neighbour list), while the event itself starts;
+    /// - for the next one, the same of its sphere, a whole event ahead. That sphere is the
+    ///   calendar's next leaf once i and its partner are set aside
+    ///   ([`Calendar::next_without`]): their new predictions fall before it only rarely in a
+    ///   large system, and then the prefetch is merely wasted.
+    ///
+    /// i's own data was fetched the same way as the previous event began. Nothing here
+    /// changes what happens.
+    fn fetch_ahead(&self, i: usize) {
+        let s = &self.slot[i];
+        let partner = s.partner as usize;
+        let j = if s.t_cross > s.t_event && partner < self.p.len() { partner } else { i };
+        if j != i {
+            self.fetch_sphere(j);
+        }
+        match &self.shells {
+            Some(shells) => shells.prefetch(i),
+            None => self.grid.prefetch_stencil(self.ucell[i]),
+        }
+        self.fetch_sphere(self.cal.next_without(i, j));
+    }
+
+    /// Prefetches sphere k's slot, lazy state, cell, identity and calendar path.
+    #[inline]
+    fn fetch_sphere(&self, k: usize) {
+        self.cal.prefetch_path(k);
+        prefetch(&self.slot[k]);
+        prefetch(&self.p[k]);
+        prefetch(&self.ucell[k]);
+        prefetch(&self.id[k]);
     }
 
     /// The error of a run stalled at t on sphere i's entry, with what the engine can tell of
@@ -2289,6 +2340,44 @@ mod tests {
             initial: Initial::default(),
             run: Run { seed: 3, duration_s: 1.0, warmup_s: 0.0 },
             parts: vec![],
+        }
+    }
+
+    /// Fetching ahead changes no event: with its prefetches turned on (as past
+    /// [`FETCH_AHEAD_FROM`] spheres), a driven chamber, one whose side wall holds spheres,
+    /// and the periodic box on cells and on neighbour lists report the very collisions and
+    /// end in the very lazy states of the same runs without them.
+    #[test]
+    fn fetching_ahead_changes_no_event() {
+        let boxed = |phi| {
+            let mut c = chamber(500, 1.0, 0.0);
+            c.domain = Domain::PeriodicBox { packing_fraction: phi };
+            c.gravity = Gravity { g_m_s2: 0.0 };
+            c.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
+            c.collapse = Collapse { tc_s: 0.0 };
+            c
+        };
+        let cases = [
+            ("driven chamber", chamber(300, 0.91, 25e-6), 0.3, false),
+            ("sliding on the side wall", chamber(300, 0.2, 25e-6), 0.3, false),
+            ("box on cells", boxed(0.30), 0.05, false),
+            ("box on neighbour lists", boxed(0.45), 0.02, true),
+        ];
+        for (name, config, t_end, listed) in cases {
+            let mut plain = Simulation::new(&config).unwrap();
+            assert!(!plain.fetch_ahead, "{name}: too small to fetch ahead by default");
+            assert_eq!(plain.uses_neighbour_lists(), listed, "{name}");
+            let mut ahead = plain.clone();
+            ahead.fetch_ahead = true;
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            plain.run_until(t_end, &mut a).unwrap_or_else(|e| panic!("{name}: {e}"));
+            ahead.run_until(t_end, &mut b).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(a.len() > 20_000, "{name}: {} collisions", a.len());
+            assert_eq!(a.len(), b.len(), "{name}");
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
+            }
+            assert_eq!(format!("{:?}", plain.lazy_states()), format!("{:?}", ahead.lazy_states()), "{name}");
         }
     }
 
