@@ -294,9 +294,10 @@ const SHELL_EXIT: u8 = u8::MAX;
 /// Spheres from which each event prefetches what it and the next event will read
 /// ([`Simulation::fetch_ahead`]): past about 25 000 spheres (some 6 MB of per-sphere arrays)
 /// they leave the last-level cache that this machine gives one core. Measured on the box at
-/// φ = 0.30, the same run with and without, alternating in one process: 0.98 times as fast
-/// with it at N = 16 000, 1.06 at 32 000, 1.40 at 64 000 and 1.3–1.4 at 108 000; at N = 4000
-/// and in the chambers of 1000 and 8000 spheres, all in cache, it cost 7–17 %.
+/// φ = 0.30, the same run with and without, alternating in one process (the median ratio of
+/// 50 rounds of 10⁵ collisions each): 1.06 times as fast with it at N = 32 000, 1.46 at
+/// 64 000 and 1.43 at 108 000; 0.98 at 16 000. At N = 4000 and in the chambers of 1000 and
+/// 8000 spheres, all in cache, it cost 5–17 %.
 const FETCH_AHEAD_FROM: usize = 24_000;
 
 /// Consecutive events at one instant after which a run is declared stalled.
@@ -946,7 +947,8 @@ impl Simulation {
     /// the next will read from memory that a large system cannot keep in cache:
     ///
     /// - for this event, its partner's slot, state, cell and calendar path, and the records
-    ///   of i's 27 cells (or i's neighbour list), while the event itself starts;
+    ///   of i's 27 cells and then of the partner's (or i's neighbour list), while the event
+    ///   itself starts;
     /// - for the next one, the same of its sphere, a whole event ahead. That sphere is the
     ///   calendar's next leaf once i and its partner are set aside
     ///   ([`Calendar::next_without`]): their new predictions fall before it only rarely in a
@@ -966,6 +968,11 @@ impl Simulation {
             None => self.grid.prefetch_stencil(self.ucell[i]),
         }
         self.fetch_sphere(self.cal.next_without(i, j));
+        // The partner's own cells (a third of them not i's), now that its cell has had the
+        // calendar walk's time to arrive: 1.09 times as fast at N = 108 000.
+        if j != i && self.shells.is_none() {
+            self.grid.prefetch_stencil(self.ucell[j]);
+        }
     }
 
     /// Prefetches sphere k's slot, lazy state, cell, identity and calendar path.
