@@ -4,6 +4,7 @@
 //! (running it). See `sonopeen --help`.
 
 mod bench;
+mod huge_pages;
 mod recording;
 mod run;
 mod viz;
@@ -11,6 +12,10 @@ mod viz;
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// Huge pages for the large arrays of large systems ([`huge_pages`]).
+#[global_allocator]
+static ALLOCATOR: huge_pages::HugePages = huge_pages::HugePages;
 
 #[derive(Parser)]
 #[command(name = "sonopeen", version, about = "Event-driven simulation of ultrasonic shot peening chambers", long_about = None)]
