@@ -9,9 +9,11 @@
 //! default; at `always` they come anyway), a block of 2 MiB or more is aligned to a huge
 //! page and advised to use them (`madvise(MADV_HUGEPAGE)`) before it is first touched, so
 //! that its pages are faulted in 2 MiB at a time. Measured on the periodic box of 108 000
-//! spheres at φ = 0.30 (`sonopeen bench --only 108000`, alternating runs with and without
-//! huge pages): 1.04–1.34 times as fast, 1.15 on average over five pairs. Smaller blocks, and
-//! every block elsewhere than on Linux, come from the system allocator unchanged.
+//! spheres at φ = 0.30 (`sonopeen bench --only 108000 --box-collisions 3000000`, runs with
+//! this allocator alternating with the system's): 1.07, 1.56, 1.30 and 1.38 times as fast.
+//! The chambers and the small boxes, whose blocks are smaller, run as before, and a
+//! recording is the same bytes. Smaller blocks, and every block elsewhere than on Linux,
+//! come from the system allocator unchanged.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
