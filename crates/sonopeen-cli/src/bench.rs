@@ -137,10 +137,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         );
         let c = sim.counters();
         println!(
-            "    per collision: {:.3} {}, {:.3} stale entries",
+            "    per collision: {:.3} {}, {:.3} stale entries{}",
             c.crossings as f64 / n as f64,
             if sim.uses_neighbour_lists() { "shell exits (neighbour lists)" } else { "cell crossings" },
-            c.stale as f64 / n as f64
+            c.stale as f64 / n as f64,
+            if sim.fetches_ahead() { "; fetching ahead" } else { "" }
         );
     }
     let mut plain = None;

@@ -694,6 +694,12 @@ impl Simulation {
         self.shells.is_some()
     }
 
+    /// Whether each event prefetches the next one's data ([`FETCH_AHEAD_FROM`] spheres and
+    /// more).
+    pub fn fetches_ahead(&self) -> bool {
+        self.fetch_ahead
+    }
+
     /// The configuration this simulation runs.
     pub fn config(&self) -> &Config {
         &self.config
