@@ -4,7 +4,6 @@
 //! (running it). See `sonopeen --help`.
 
 mod bench;
-mod huge_pages;
 mod recording;
 mod run;
 mod viz;
@@ -13,9 +12,9 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// Huge pages for the large arrays of large systems ([`huge_pages`]).
+/// Huge pages for the large arrays of large systems ([`sonopeen_alloc`]).
 #[global_allocator]
-static ALLOCATOR: huge_pages::HugePages = huge_pages::HugePages;
+static ALLOCATOR: sonopeen_alloc::HugePages = sonopeen_alloc::HugePages;
 
 #[derive(Parser)]
 #[command(name = "sonopeen", version, about = "Event-driven simulation of ultrasonic shot peening chambers", long_about = None)]

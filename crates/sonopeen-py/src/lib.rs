@@ -27,6 +27,11 @@ use sonopeen_record::{session, RecorderOptions, Recording as Rec};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
+/// Huge pages for the large arrays of large systems, as in the `sonopeen` binary
+/// ([`sonopeen_alloc`]): the module's own allocations, the engine's among them.
+#[global_allocator]
+static ALLOCATOR: sonopeen_alloc::HugePages = sonopeen_alloc::HugePages;
+
 pyo3::create_exception!(
     _native,
     SonopeenError,

@@ -1,10 +1,12 @@
-//! `sonopeen`'s allocator: the system's, with transparent huge pages asked for on large
-//! blocks (Linux).
+//! # sonopeen-alloc
+//!
+//! The allocator of sonopeen's programs (the `sonopeen` binary and the Python module): the
+//! system's, with transparent huge pages asked for on large blocks (Linux).
 //!
 //! Past a few times 10⁴ spheres the engine's per-sphere arrays (≈ 230 bytes a sphere) span
 //! thousands of 4 kB pages, more than the processor's TLB maps, and nearly every event's
-//! loads and prefetches ([`sonopeen_engine::prefetch`]) then wait on a page walk as well as
-//! on memory. Where the kernel offers transparent huge pages on request
+//! loads and prefetches (`sonopeen_engine::prefetch`) then wait on a page walk as well as on
+//! memory. Where the kernel offers transparent huge pages on request
 //! (`/sys/kernel/mm/transparent_hugepage/enabled` at `madvise`, Debian's and Ubuntu's
 //! default; at `always` they come anyway), a block of 2 MiB or more is aligned to a huge
 //! page and advised to use them (`madvise(MADV_HUGEPAGE)`) before it is first touched, so
@@ -14,6 +16,14 @@
 //! The chambers and the small boxes, whose blocks are smaller, run as before, and a
 //! recording is the same bytes. Smaller blocks, and every block elsewhere than on Linux,
 //! come from the system allocator unchanged.
+//!
+//! The engine itself allocates with whatever allocator its program has: how memory is
+//! backed is the program's choice, made with
+//!
+//! ```ignore
+//! #[global_allocator]
+//! static ALLOCATOR: sonopeen_alloc::HugePages = sonopeen_alloc::HugePages;
+//! ```
 
 use std::alloc::{GlobalAlloc, Layout, System};
 
