@@ -2356,25 +2356,28 @@ mod tests {
         }
     }
 
+    /// An elastic periodic box of n spheres at packing fraction φ, without gravity or the
+    /// TC model (the chamber's other numbers, which a box does not use).
+    fn elastic_box(n: u32, phi: f64) -> Config {
+        let mut c = chamber(n, 1.0, 0.0);
+        c.domain = Domain::PeriodicBox { packing_fraction: phi };
+        c.gravity = Gravity { g_m_s2: 0.0 };
+        c.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
+        c.collapse = Collapse { tc_s: 0.0 };
+        c
+    }
+
     /// Fetching ahead changes no event: with its prefetches turned on (as past
     /// [`FETCH_AHEAD_FROM`] spheres), a driven chamber, one whose side wall holds spheres,
     /// and the periodic box on cells and on neighbour lists report the very collisions and
     /// end in the very lazy states of the same runs without them.
     #[test]
     fn fetching_ahead_changes_no_event() {
-        let boxed = |phi| {
-            let mut c = chamber(500, 1.0, 0.0);
-            c.domain = Domain::PeriodicBox { packing_fraction: phi };
-            c.gravity = Gravity { g_m_s2: 0.0 };
-            c.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
-            c.collapse = Collapse { tc_s: 0.0 };
-            c
-        };
         let cases = [
             ("driven chamber", chamber(300, 0.91, 25e-6), 0.3, false),
             ("sliding on the side wall", chamber(300, 0.2, 25e-6), 0.3, false),
-            ("box on cells", boxed(0.30), 0.05, false),
-            ("box on neighbour lists", boxed(0.45), 0.02, true),
+            ("box on cells", elastic_box(500, 0.30), 0.05, false),
+            ("box on neighbour lists", elastic_box(500, 0.45), 0.02, true),
         ];
         for (name, config, t_end, listed) in cases {
             let mut plain = Simulation::new(&config).unwrap();
@@ -2454,11 +2457,7 @@ mod tests {
     /// exits; and the lists stay symmetric and hold every pair of near shells.
     #[test]
     fn neighbour_lists_change_no_event() {
-        let mut config = chamber(500, 1.0, 0.0);
-        config.domain = Domain::PeriodicBox { packing_fraction: 0.45 };
-        config.gravity = Gravity { g_m_s2: 0.0 };
-        config.restitution = Restitution { pair: Surface::ELASTIC, side_wall: Surface::ELASTIC, cover: Surface::ELASTIC, sonotrode: Surface::ELASTIC };
-        config.collapse = Collapse { tc_s: 0.0 };
+        let config = elastic_box(500, 0.45);
         let start = Simulation::new(&config).unwrap();
         let states = start.lazy_states();
         let mut listed = Simulation::build_with(&config, 0.0, &states, true);
