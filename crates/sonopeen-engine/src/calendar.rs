@@ -14,16 +14,18 @@
 //! trajectory, deterministic, whatever order the engine keeps the particles in memory
 //! (leaf i is the particle in slot i, which renumbering changes; its identity does not).
 
-#[derive(Clone, Copy, Debug)]
+/// A node: the time as an integer of the same order ([`key`]), so that the whole replay runs
+/// in integer registers (comparing floats and moving their bits back and forth doubled the
+/// latency of each level), and below it one word that holds the particle's identity, which
+/// breaks ties, over the leaf where the particle is held now. Two words, two comparisons and
+/// two conditional moves a level, where three fields took three moves and more instructions.
+/// (As one `u128` the comparison is shorter still, but LLVM then turns the select into a
+/// branch, which mispredicts: 11 % slower on the chamber.)
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct Entry {
-    /// The time as an integer of the same order ([`key`]), so that the whole replay runs in
-    /// integer registers: one comparison and conditional moves per level, where comparing
-    /// floats and moving their bits back and forth doubled the latency of each level.
     key: u64,
-    /// The leaf: where the particle is held now.
-    index: u32,
-    /// The particle's identity, which breaks ties (it fills the padding of the entry).
-    id: u32,
+    /// Identity in the high half, leaf in the low.
+    rest: u64,
 }
 
 /// The bits of t, turned so that they order as the numbers do: a positive float's bits
@@ -45,14 +47,26 @@ fn time_of(k: u64) -> f64 {
 #[inline(always)]
 fn select(pick: bool, a: Entry, b: Entry) -> Entry {
     use std::hint::select_unpredictable as cmov;
-    Entry { key: cmov(pick, a.key, b.key), index: cmov(pick, a.index, b.index), id: cmov(pick, a.id, b.id) }
+    Entry { key: cmov(pick, a.key, b.key), rest: cmov(pick, a.rest, b.rest) }
 }
 
 impl Entry {
-    /// Whether `self` fires before `other` (earlier time, then smaller identity).
+    #[inline(always)]
+    fn new(t: f64, index: u32, id: u32) -> Entry {
+        Entry { key: key(t), rest: (id as u64) << 32 | index as u64 }
+    }
+
+    /// The leaf.
+    #[inline(always)]
+    fn index(self) -> usize {
+        self.rest as u32 as usize
+    }
+
+    /// Whether `self` fires before `other`: an earlier time, then a smaller identity (two
+    /// leaves of one identity are the padding's, at +∞, which the leaf orders).
     #[inline(always)]
     fn before(self, other: Entry) -> bool {
-        (self.key < other.key) | ((self.key == other.key) & (self.id < other.id))
+        (self.key < other.key) | ((self.key == other.key) & (self.rest < other.rest))
     }
 }
 
@@ -74,10 +88,10 @@ impl Calendar {
     /// A calendar whose leaf i holds `leaf(i)`: (time, identity).
     pub fn from_leaves(n: usize, leaf: impl Fn(usize) -> (f64, u32)) -> Calendar {
         let leaves = n.max(1).next_power_of_two();
-        let mut node = vec![Entry { key: key(f64::INFINITY), index: 0, id: u32::MAX }; 2 * leaves];
+        let mut node = vec![Entry::new(f64::INFINITY, 0, u32::MAX); 2 * leaves];
         for i in 0..leaves {
             let (time, id) = if i < n { leaf(i) } else { (f64::INFINITY, u32::MAX) };
-            node[leaves + i] = Entry { key: key(time), index: i as u32, id };
+            node[leaves + i] = Entry::new(time, i as u32, id);
         }
         for n in (1..leaves).rev() {
             let (l, r) = (node[2 * n], node[2 * n + 1]);
@@ -90,7 +104,7 @@ impl Calendar {
     #[inline]
     pub fn set(&mut self, i: usize, id: u32, t: f64) {
         let n = self.leaves + i;
-        let win = Entry { key: key(t), index: i as u32, id };
+        let win = Entry::new(t, i as u32, id);
         self.node[n] = win;
         self.replay(n, win);
     }
@@ -98,13 +112,17 @@ impl Calendar {
     /// Replays the tournament from node n, which holds `win`, to the root.
     #[inline(always)]
     fn replay(&mut self, mut n: usize, mut win: Entry) {
+        assert!(n < self.node.len());
+        let node = self.node.as_mut_ptr();
         while n > 1 {
-            let sibling = self.node[n ^ 1];
+            // SAFETY: n < node.len() = 2 · leaves, which is even, so n ^ 1 < node.len()
+            // too; n >> 1 < n. (Bounds checks were a fifth of the replay's instructions.)
+            let sibling = unsafe { *node.add(n ^ 1) };
             // Which of two siblings fires first is a coin toss, which a branch would
             // mispredict half the time: a conditional move instead.
             win = select(sibling.before(win), sibling, win);
             n >>= 1;
-            self.node[n] = win;
+            unsafe { *node.add(n) = win };
         }
     }
 
@@ -116,8 +134,8 @@ impl Calendar {
     pub fn set2(&mut self, i: usize, id_i: u32, t_i: f64, j: usize, id_j: u32, t_j: f64) {
         debug_assert_ne!(i, j);
         let (mut a, mut b) = (self.leaves + i, self.leaves + j);
-        let mut win_a = Entry { key: key(t_i), index: i as u32, id: id_i };
-        let mut win_b = Entry { key: key(t_j), index: j as u32, id: id_j };
+        let mut win_a = Entry::new(t_i, i as u32, id_i);
+        let mut win_b = Entry::new(t_j, j as u32, id_j);
         self.node[a] = win_a;
         self.node[b] = win_b;
         while a >> 1 != b >> 1 {
@@ -143,7 +161,7 @@ impl Calendar {
     #[inline]
     pub fn next_without(&self, i: usize, j: usize) -> usize {
         let (mut a, mut b) = (self.leaves + i, self.leaves + j);
-        let mut best = Entry { key: key(f64::INFINITY), index: 0, id: u32::MAX };
+        let mut best = Entry::new(f64::INFINITY, 0, u32::MAX);
         if a != b {
             while a >> 1 != b >> 1 {
                 let (sa, sb) = (self.node[a ^ 1], self.node[b ^ 1]);
@@ -160,7 +178,7 @@ impl Calendar {
             best = select(s.before(best), s, best);
             a >>= 1;
         }
-        best.index as usize
+        best.index()
     }
 
     /// Asks for the lowest eight levels of leaf i's path to the root, which a large
@@ -180,7 +198,7 @@ impl Calendar {
     #[inline]
     pub fn next(&self) -> (usize, f64) {
         let e = self.node[1];
-        (e.index as usize, time_of(e.key))
+        (e.index(), time_of(e.key))
     }
 
     /// The event time in leaf i.

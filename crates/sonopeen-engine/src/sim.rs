@@ -1471,7 +1471,7 @@ impl Simulation {
         let acc = self.acc_of(i);
         for a in 0..3 {
             let lo = self.grid.lower(a, c[a]);
-            let hi = self.grid.lower(a, c[a] + 1);
+            let hi = self.grid.upper(a, c[a]);
             for (dir, face) in [(-1, 2 * a as u8), (1, 2 * a as u8 + 1)] {
                 if self.grid.is_outer_face(a, c[a], dir) {
                     continue;
@@ -1506,7 +1506,7 @@ impl Simulation {
         let mut best = (f64::INFINITY, 0u8);
         for a in 0..2 {
             let lo = self.grid.lower(a, c[a]);
-            let hi = self.grid.lower(a, c[a] + 1);
+            let hi = self.grid.upper(a, c[a]);
             let down = v[a] < 0.0;
             // first_entry(x − lo, v, 0) going down, first_entry(hi − x, −v, −0) going up.
             let (gap, rate) = if down { (r[a] - lo, v[a]) } else { (hi - r[a], -v[a]) };
@@ -1518,7 +1518,7 @@ impl Simulation {
             }
         }
         let lo = self.grid.lower(2, c[2]);
-        let hi = self.grid.lower(2, c[2] + 1);
+        let hi = self.grid.upper(2, c[2]);
         let acc = -self.g;
         // A sphere that rises through the upper face does so before it could fall back
         // through the lower one, so that one is solved only when it does not (under gravity;
