@@ -17,8 +17,8 @@
 /// A node: the time as an integer of the same order ([`key`]), so that the whole replay runs
 /// in integer registers (comparing floats and moving their bits back and forth doubled the
 /// latency of each level), and below it one word that holds the particle's identity, which
-/// breaks ties, over the leaf where the particle is held now. Two words, two comparisons and
-/// two conditional moves a level, where three fields took three moves and more instructions.
+/// breaks ties, over the leaf where the particle is held now. A level compares the two words
+/// in turn and moves two words, where three fields took three moves and more instructions.
 /// (As one `u128` the comparison is shorter still, but LLVM then turns the select into a
 /// branch, which mispredicts: 11 % slower on the chamber.)
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
