@@ -175,6 +175,10 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             c.captures,
             wall / args.chamber_seconds * 26.0
         );
+        println!(
+            "    collisions: pair {} side wall {} cover {} sonotrode {} parts {}",
+            c.collisions[0], c.collisions[1], c.collisions[2], c.collisions[3], c.part_collisions
+        );
         let rate = n as f64 / wall;
         match preset {
             "table1-n1000" => plain = Some(rate),

@@ -24,6 +24,10 @@ pub struct Grid {
     pub width: [f64; 3],
     /// Periodic in all three axes (the validation box) or bounded (the chamber).
     pub periodic: bool,
+    /// How far past a face, per axis, a sphere's centre goes before the sphere moves to the
+    /// next cell ([`Grid::exit_lower`], [`Grid::exit_upper`]): 0 unless set by
+    /// [`Grid::with_hysteresis`].
+    pub margin: [f64; 3],
     /// Slots per cell.
     cap: usize,
     /// One record of `cap + 1` words per cell: its count, then its spheres
@@ -57,6 +61,7 @@ impl Grid {
             origin,
             width,
             periodic,
+            margin: [0.0; 3],
             cap,
             list: Self::empty_list(cells, cap),
             slot: vec![0; particles],
@@ -98,6 +103,36 @@ impl Grid {
     #[inline(always)]
     pub fn upper(&self, a: usize, c: i32) -> f64 {
         self.origin[a] + (c as f64 + 1.0) * self.width[a]
+    }
+
+    /// The grid with a hysteresis margin e_a = ½ (w_a − σ)(1 − 10⁻⁶) on each axis: a sphere
+    /// stays listed in its cell until its centre is e_a past a face, and then in the next
+    /// one until it is e_a back past the same face, so that a sphere jittering about a face
+    /// (a collision, or the top of its parabola, just beyond it) no longer crosses it each
+    /// time.
+    ///
+    /// The 27-cell stencil still holds every sphere that can touch: two centres listed in
+    /// cells two apart along an axis are at least w_a − 2e_a > σ apart along it. Nothing of
+    /// the dynamics reads a sphere's cell but the scans, so no event changes.
+    pub fn with_hysteresis(mut self, sigma: f64) -> Grid {
+        for a in 0..3 {
+            self.margin[a] = (0.5 * (self.width[a] - sigma) * (1.0 - 1e-6)).max(0.0);
+        }
+        self
+    }
+
+    /// The plane through which a sphere listed in cell coordinate `c` leaves it downwards
+    /// along axis `a`: [`Grid::lower`] less the margin.
+    #[inline(always)]
+    pub fn exit_lower(&self, a: usize, c: i32) -> f64 {
+        self.lower(a, c) - self.margin[a]
+    }
+
+    /// The plane through which a sphere listed in cell coordinate `c` leaves it upwards
+    /// along axis `a`: [`Grid::upper`] plus the margin.
+    #[inline(always)]
+    pub fn exit_upper(&self, a: usize, c: i32) -> f64 {
+        self.upper(a, c) + self.margin[a]
     }
 
     /// Unbounded cell coordinates of a position (clamped to the grid in the chamber).
@@ -234,5 +269,32 @@ impl Grid {
     pub fn members(&self, cell: usize) -> &[u32] {
         let base = cell * (self.cap + 1);
         &self.list[base + 1..base + 1 + self.list[base] as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The hysteresis margin keeps the 27-cell stencil complete: a centre listed in cell c
+    /// lies within [lower(c) − e, upper(c) + e], and two such centres in cells two apart
+    /// along an axis are more than σ apart along it, on every axis of the chamber's grid
+    /// (cells of σ across, 1.5σ tall) and of a grid of wide cells.
+    #[test]
+    fn hysteresis_keeps_touching_spheres_in_adjacent_cells() {
+        let sigma = 0.003;
+        for (extent, min_width) in [([0.07, 0.07, 0.037], [sigma, sigma, 1.5 * sigma]), ([0.05, 0.05, 0.05], [1.7 * sigma; 3])] {
+            let grid = Grid::new([0.0; 3], extent, min_width, false, 10).with_hysteresis(sigma);
+            for a in 0..3 {
+                let e = grid.margin[a];
+                assert!(e >= 0.0 && e < 0.5 * grid.width[a], "axis {a}: margin {e}");
+                // Farthest in cell 0, nearest in cell 2.
+                let (hi0, lo2) = (grid.exit_upper(a, 0), grid.exit_lower(a, 2));
+                assert!(lo2 - hi0 > sigma, "axis {a}: {} ≤ σ", lo2 - hi0);
+                // And the margin is not thrown away: within 10⁻⁵ of the most it can be.
+                assert!(lo2 - hi0 < sigma * (1.0 + 1e-5), "axis {a}: {}", lo2 - hi0);
+            }
+            assert!(grid.margin[2] > 0.2 * sigma, "the tall cells have a margin: {:?}", grid.margin);
+        }
     }
 }

@@ -419,13 +419,20 @@ impl Simulation {
             Domain::Chamber { height_m, .. } => {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
-                // Cells two diameters tall where nothing but spheres is listed in them: shot
-                // flies mostly up and down between the sonotrode and the cover, and halving
-                // its layer crossings outweighs the taller stencil in the bed (measured on
-                // table1-n1000 and large-r100-n8000: 3 and 5 % faster). Parts' features stay
-                // in cells of σ, whose exits bound their searches.
-                let tall = if config.parts.is_empty() { 2.0 } else { 1.0 };
+                // Cells 1.5 diameters tall, with the hysteresis of `Grid::with_hysteresis`,
+                // where nothing but spheres is listed in them: shot flies mostly up and down
+                // between the sonotrode and the cover, and a margin of ¼σ past each horizontal
+                // face spares the crossings of a sphere that turns or is turned just past it.
+                // Measured on table1-n1000 (cachegrind, one simulated second): cells of σ × σ ×
+                // 2σ without margin 1.465 G instructions; with it 1.433 G; 1.5σ tall with it
+                // 1.410 G (1.2–1.7σ within 0.5 % of that); wider cells across (1.2σ, 1.4σ)
+                // 1.459 and 1.550 G, their fewer crossings outweighed by fuller stencils. On
+                // large-r100-n8000, 1.5σ tall with the margin 3.2 % fewer than 2σ without.
+                // Parts' features stay in cells of σ without margin, whose exits bound their
+                // searches.
+                let tall = if config.parts.is_empty() { 1.5 } else { 1.0 };
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], [sigma, sigma, tall * sigma], false, n);
+                let grid = if config.parts.is_empty() { grid.with_hysteresis(sigma) } else { grid };
                 // A part that replaces the cover closes the chamber instead of its plane.
                 let cover_z = if config.parts.iter().any(|p| p.closes_top) { f64::INFINITY } else { z_hi };
                 (Walls::Chamber { rw2: rw * rw, cover_z }, grid)
@@ -1470,8 +1477,8 @@ impl Simulation {
         let sliding = self.sliding[i];
         let acc = self.acc_of(i);
         for a in 0..3 {
-            let lo = self.grid.lower(a, c[a]);
-            let hi = self.grid.upper(a, c[a]);
+            let lo = self.grid.exit_lower(a, c[a]);
+            let hi = self.grid.exit_upper(a, c[a]);
             for (dir, face) in [(-1, 2 * a as u8), (1, 2 * a as u8 + 1)] {
                 if self.grid.is_outer_face(a, c[a], dir) {
                     continue;
@@ -1505,8 +1512,8 @@ impl Simulation {
         let c = self.ucell[i];
         let mut best = (f64::INFINITY, 0u8);
         for a in 0..2 {
-            let lo = self.grid.lower(a, c[a]);
-            let hi = self.grid.upper(a, c[a]);
+            let lo = self.grid.exit_lower(a, c[a]);
+            let hi = self.grid.exit_upper(a, c[a]);
             let down = v[a] < 0.0;
             // first_entry(x − lo, v, 0) going down, first_entry(hi − x, −v, −0) going up.
             let (gap, rate) = if down { (r[a] - lo, v[a]) } else { (hi - r[a], -v[a]) };
@@ -1517,8 +1524,8 @@ impl Simulation {
                 best = (t, 2 * a as u8 + (!down) as u8);
             }
         }
-        let lo = self.grid.lower(2, c[2]);
-        let hi = self.grid.upper(2, c[2]);
+        let lo = self.grid.exit_lower(2, c[2]);
+        let hi = self.grid.exit_upper(2, c[2]);
         let acc = -self.g;
         // A sphere that rises through the upper face does so before it could fall back
         // through the lower one, so that one is solved only when it does not (under gravity;
@@ -2394,6 +2401,36 @@ mod tests {
                 assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
             }
             assert_eq!(format!("{:?}", plain.lazy_states()), format!("{:?}", ahead.lazy_states()), "{name}");
+        }
+    }
+
+    /// The hysteresis of the chamber's cells ([`Grid::with_hysteresis`]) changes no event:
+    /// a driven chamber, and one whose side wall captures spheres (they slide, and cross
+    /// cells along the wall's circle), report the very collisions and end in the very lazy
+    /// states of the same runs with the margin taken away, with fewer crossings.
+    #[test]
+    fn hysteresis_changes_no_event() {
+        for (name, config, t_end) in [("driven chamber", chamber(300, 0.91, 25e-6), 0.4), ("sliding on the side wall", chamber(300, 0.2, 25e-6), 0.4)] {
+            let mut margin = Simulation::new(&config).unwrap();
+            assert!(margin.grid.margin[2] > 0.2 * 0.003, "{name}: {:?}", margin.grid.margin);
+            let mut none = margin.clone();
+            none.grid.margin = [0.0; 3];
+            for i in 0..none.len() {
+                none.predict(i);
+            }
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            margin.run_until(t_end, &mut a).unwrap_or_else(|e| panic!("{name}: {e}"));
+            none.run_until(t_end, &mut b).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(a.len() > 5000, "{name}: {} collisions", a.len());
+            assert_eq!(a.len(), b.len(), "{name}");
+            for (x, y) in a.iter().zip(&b) {
+                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
+            }
+            assert_eq!(format!("{:?}", margin.lazy_states()), format!("{:?}", none.lazy_states()), "{name}");
+            assert!(margin.counters().crossings < none.counters().crossings, "{name}: {} against {}", margin.counters().crossings, none.counters().crossings);
+            if name.starts_with("sliding") {
+                assert!(margin.counters().captures > 0, "{name}: spheres slide");
+            }
         }
     }
 
