@@ -279,11 +279,11 @@ mod tests {
     /// The hysteresis margin keeps the 27-cell stencil complete: a centre listed in cell c
     /// lies within [lower(c) − e, upper(c) + e], and two such centres in cells two apart
     /// along an axis are more than σ apart along it, on every axis of the chamber's grid
-    /// (cells of σ across, 1.5σ tall) and of a grid of wide cells.
+    /// (cells of σ across, 2σ tall) and of a grid of wide cells.
     #[test]
     fn hysteresis_keeps_touching_spheres_in_adjacent_cells() {
         let sigma = 0.003;
-        for (extent, min_width) in [([0.07, 0.07, 0.037], [sigma, sigma, 1.5 * sigma]), ([0.05, 0.05, 0.05], [1.7 * sigma; 3])] {
+        for (extent, min_width) in [([0.07, 0.07, 0.037], [sigma, sigma, 2.0 * sigma]), ([0.05, 0.05, 0.05], [1.7 * sigma; 3])] {
             let grid = Grid::new([0.0; 3], extent, min_width, false, 10).with_hysteresis(sigma);
             for a in 0..3 {
                 let e = grid.margin[a];

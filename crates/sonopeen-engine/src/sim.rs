@@ -419,18 +419,21 @@ impl Simulation {
             Domain::Chamber { height_m, .. } => {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
-                // Cells 1.5 diameters tall, with the hysteresis of `Grid::with_hysteresis`,
+                // Cells two diameters tall, with the hysteresis of `Grid::with_hysteresis`,
                 // where nothing but spheres is listed in them: shot flies mostly up and down
-                // between the sonotrode and the cover, and a margin of ¼σ past each horizontal
-                // face spares the crossings of a sphere that turns or is turned just past it.
-                // Measured on table1-n1000 (cachegrind, one simulated second): cells of σ × σ ×
-                // 2σ without margin 1.465 G instructions; with it 1.433 G; 1.5σ tall with it
-                // 1.410 G (1.2–1.7σ within 0.5 % of that); wider cells across (1.2σ, 1.4σ)
-                // 1.459 and 1.550 G, their fewer crossings outweighed by fuller stencils. On
-                // large-r100-n8000, 1.5σ tall with the margin 3.2 % fewer than 2σ without.
-                // Parts' features stay in cells of σ without margin, whose exits bound their
-                // searches.
-                let tall = if config.parts.is_empty() { 1.5 } else { 1.0 };
+                // between the sonotrode and the cover, and halving its layer crossings
+                // outweighs the taller stencil (3 and 5 % faster on table1-n1000 and
+                // large-r100-n8000 than cells of σ); a margin of about ½σ past each
+                // horizontal face then spares the crossings of a sphere that turns, or is
+                // turned, just past it. Measured on table1-n1000 (cachegrind, one simulated
+                // second): 1.465 G instructions without the margin, 1.433 G with it (8 % fewer
+                // crossings). Cells 1.2–1.7σ tall took 1.6 % fewer instructions still, but
+                // more memory, and ran no faster in alternating runs (large-r100-n8000 0.99
+                // as fast as 2σ, table1-n1000 1.00); cells wider across (1.2σ, 1.4σ) took
+                // 1.459 and 1.550 G, their fewer crossings outweighed by fuller stencils.
+                // Parts' features stay in cells of σ without a margin, whose exits bound
+                // their searches.
+                let tall = if config.parts.is_empty() { 2.0 } else { 1.0 };
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], [sigma, sigma, tall * sigma], false, n);
                 let grid = if config.parts.is_empty() { grid.with_hysteresis(sigma) } else { grid };
                 // A part that replaces the cover closes the chamber instead of its plane.
