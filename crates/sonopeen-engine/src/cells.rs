@@ -251,6 +251,12 @@ impl Grid {
         self.list[cell * (self.cap + 1)] = 0;
     }
 
+    /// Whether every record has its first size ([`Grid::record`]): no cell has overflowed.
+    #[inline(always)]
+    pub fn has_records(&self) -> bool {
+        self.cap == 7
+    }
+
     /// A cell's whole record, count first, then its seven slots (those past the count hold
     /// stale values), while records have their first size (no cell has overflowed).
     #[inline(always)]
@@ -262,6 +268,19 @@ impl Grid {
         // the bounds check anyway.
         let base = cell.wrapping_mul(8);
         self.list[base..base.wrapping_add(8)].try_into().ok()
+    }
+
+    /// The records of three cells in a row along x, `first` to `first + 2`, which lie one
+    /// after the other in the list, while records have their first size: a row of the
+    /// stencil read with one bounds check.
+    #[inline(always)]
+    pub fn row_records(&self, first: usize) -> Option<&[u32; 24]> {
+        if self.cap != 7 {
+            return None;
+        }
+        // Wrapping: as in `record`.
+        let base = first.wrapping_mul(8);
+        self.list.get(base..base.wrapping_add(24))?.try_into().ok()
     }
 
     /// The spheres in a cell.

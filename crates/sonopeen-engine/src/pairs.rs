@@ -94,6 +94,29 @@ impl Batch {
         self.len = j + record[0] as usize;
     }
 
+    /// True when three whole cell records might not fit.
+    #[inline(always)]
+    pub fn is_nearly_full_for_row(&self) -> bool {
+        self.len > LANES - 21
+    }
+
+    /// [`Batch::push_record`] of the three records of a row ([`crate::cells::Grid::row_records`]),
+    /// with the length kept in a register between them. Room: the batch holds at most
+    /// `LANES − 21` before, so the third record's seven slots end at `LANES` at most.
+    #[inline(always)]
+    pub fn push_row(&mut self, row: &[u32; 24]) {
+        debug_assert!(!self.is_nearly_full_for_row());
+        // The bounds the compiler can see, so that it checks none of the copies: the length
+        // is at most LANES − 21 here, and a count at most 7 (the mask is exact).
+        let mut j = self.len.min(LANES - 21);
+        for c in 0..3 {
+            let record = &row[8 * c..8 * c + 8];
+            self.index[j..j + 7].copy_from_slice(&record[1..]);
+            j += record[0] as usize & 7;
+        }
+        self.len = j;
+    }
+
     /// Fills lane j with its candidate's lazy state.
     #[inline(always)]
     pub fn set_lane(&mut self, j: usize, r: [f64; 3], v: [f64; 3], t: f64) {

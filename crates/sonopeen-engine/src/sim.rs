@@ -1269,36 +1269,18 @@ impl Simulation {
         if polynomial && sliding_only {
             return;
         }
+        if polynomial && self.grid.has_records() {
+            return self.scan_records(i, st, best, batch);
+        }
         let probe = self.probe(i, self.g);
         batch.len = 0;
-        // Cell indices from strides: the stencil's coordinates are in range, and the grid's
-        // size fits its index type, so plain wrapping arithmetic is exact here.
-        let (nx, ny) = (self.grid.n[0] as usize, self.grid.n[1] as usize);
         for &z in &st[2] {
-            if z < 0 {
-                continue;
-            }
             for &y in &st[1] {
-                if y < 0 {
-                    continue;
-                }
-                let row = (z as usize).wrapping_mul(ny).wrapping_add(y as usize).wrapping_mul(nx);
                 for &x in &st[0] {
-                    if x < 0 {
+                    if x < 0 || y < 0 || z < 0 {
                         continue;
                     }
-                    let cell = row.wrapping_add(x as usize);
-                    debug_assert_eq!(cell, self.grid.linear(x, y, z));
-                    if polynomial {
-                        if let Some(record) = self.grid.record(cell) {
-                            // Sphere i's own lane solves to +∞ (no relative motion).
-                            if batch.is_nearly_full() {
-                                self.fold_records(batch, &probe, best);
-                            }
-                            batch.push_record(record);
-                            continue;
-                        }
-                    }
+                    let cell = self.grid.linear(x, y, z);
                     if !polynomial {
                         self.scan_cell(i, cell, best, window, sliding_only);
                         continue;
@@ -1317,6 +1299,54 @@ impl Simulation {
         if polynomial {
             self.fold_records(batch, &probe, best);
         }
+    }
+
+    /// [`Simulation::scan`] in the common case: every pair polynomial, and the cells'
+    /// records of their first size, pushed whole into the batch
+    /// ([`crate::pairs::Batch::push_record`]). A row of the stencil whose three cells lie
+    /// side by side in the list (away from a bounded grid's edges and a periodic one's wrap)
+    /// is pushed in one go, with one bounds check and one test for room: the same spheres in
+    /// the same order.
+    fn scan_records(&self, i: usize, st: &[[i32; 3]; 3], best: &mut (f64, u32, u32), batch: &mut Batch) {
+        let probe = self.probe(i, self.g);
+        batch.len = 0;
+        // Cell indices from strides: the stencil's coordinates are in range, and the grid's
+        // size fits its index type, so plain wrapping arithmetic is exact here.
+        let (nx, ny) = (self.grid.n[0] as usize, self.grid.n[1] as usize);
+        let contiguous = st[0][0] >= 0 && st[0][1] == st[0][0].wrapping_add(1) && st[0][2] == st[0][1].wrapping_add(1);
+        for &z in &st[2] {
+            if z < 0 {
+                continue;
+            }
+            for &y in &st[1] {
+                if y < 0 {
+                    continue;
+                }
+                let row = (z as usize).wrapping_mul(ny).wrapping_add(y as usize).wrapping_mul(nx);
+                if contiguous && let Some(records) = self.grid.row_records(row.wrapping_add(st[0][0] as usize)) {
+                    if batch.is_nearly_full_for_row() {
+                        self.fold_records(batch, &probe, best);
+                    }
+                    batch.push_row(records);
+                    continue;
+                }
+                for &x in &st[0] {
+                    if x < 0 {
+                        continue;
+                    }
+                    let cell = row.wrapping_add(x as usize);
+                    debug_assert_eq!(cell, self.grid.linear(x, y, z));
+                    if let Some(record) = self.grid.record(cell) {
+                        // Sphere i's own lane solves to +∞ (no relative motion).
+                        if batch.is_nearly_full() {
+                            self.fold_records(batch, &probe, best);
+                        }
+                        batch.push_record(record);
+                    }
+                }
+            }
+        }
+        self.fold_records(batch, &probe, best);
     }
 
     /// [`Simulation::fold`] of a batch of gathered indices: loads every lane's lazy state
