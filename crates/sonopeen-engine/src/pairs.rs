@@ -67,6 +67,9 @@ pub struct Probe {
     /// Side of the periodic box and its inverse (both 0 in the chamber: no image).
     pub side: f64,
     pub inv_side: f64,
+    /// No candidate's stamp is later than the probe's: true when the probe's stamp is the
+    /// present (it has just had an event), since no stamp is ever later than the present.
+    pub newest: bool,
 }
 
 impl Batch {
@@ -147,43 +150,52 @@ impl Batch {
     /// Fills `time` for the first `len` lanes (see [`pair_time`]), with the loop compiled
     /// for the case at hand: the box has no gravity and the chamber no periodic image, and
     /// leaving out their terms (which are exact zeros there) saves a fifth of the work.
+    ///
+    /// When no lane's time stamp is later than the probe's ([`Probe::newest`]: the probe
+    /// has just had its event), the probe's flight to the later stamp is a flight of no
+    /// time, and that case leaves it out too (see [`lane_time`]).
     #[inline]
     pub fn solve(&mut self, probe: &Probe) {
-        match (probe.side != 0.0, probe.g != 0.0) {
-            (true, true) => self.solve_for::<true, true>(probe),
-            (true, false) => self.solve_for::<true, false>(probe),
-            (false, true) => self.solve_for::<false, true>(probe),
-            (false, false) => self.solve_for::<false, false>(probe),
+        debug_assert!(!probe.newest || self.t[..self.len].iter().all(|&t| t <= probe.t));
+        match (probe.side != 0.0, probe.g != 0.0, probe.newest) {
+            (true, true, false) => self.solve_for::<true, true, false>(probe),
+            (true, false, false) => self.solve_for::<true, false, false>(probe),
+            (false, true, false) => self.solve_for::<false, true, false>(probe),
+            (false, false, false) => self.solve_for::<false, false, false>(probe),
+            (true, true, true) => self.solve_for::<true, true, true>(probe),
+            (true, false, true) => self.solve_for::<true, false, true>(probe),
+            (false, true, true) => self.solve_for::<false, true, true>(probe),
+            (false, false, true) => self.solve_for::<false, false, true>(probe),
         }
     }
 
     #[inline(always)]
-    fn solve_for<const PERIODIC: bool, const FALLING: bool>(&mut self, probe: &Probe) {
+    fn solve_for<const PERIODIC: bool, const FALLING: bool, const NEWEST: bool>(&mut self, probe: &Probe) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has just been found to support AVX2, the only feature
                 // `solve_avx2` is compiled for.
-                unsafe { self.solve_avx2::<PERIODIC, FALLING>(probe) };
+                unsafe { self.solve_avx2::<PERIODIC, FALLING, NEWEST>(probe) };
                 return;
             }
         }
-        self.solve_lanes::<PERIODIC, FALLING>(probe);
+        self.solve_lanes::<PERIODIC, FALLING, NEWEST>(probe);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn solve_avx2<const PERIODIC: bool, const FALLING: bool>(&mut self, probe: &Probe) {
-        self.solve_lanes::<PERIODIC, FALLING>(probe);
+    fn solve_avx2<const PERIODIC: bool, const FALLING: bool, const NEWEST: bool>(&mut self, probe: &Probe) {
+        self.solve_lanes::<PERIODIC, FALLING, NEWEST>(probe);
     }
 
     /// The branch-free loop over lanes, rounded up to whole vectors (the lanes past `len`
     /// hold stale values whose times are never read).
     #[inline(always)]
-    fn solve_lanes<const PERIODIC: bool, const FALLING: bool>(&mut self, p: &Probe) {
+    fn solve_lanes<const PERIODIC: bool, const FALLING: bool, const NEWEST: bool>(&mut self, p: &Probe) {
         let n = self.len.next_multiple_of(4).min(LANES);
         for j in 0..n {
-            self.time[j] = lane_time::<PERIODIC, FALLING>(
+            self.time[j] = lane_time::<PERIODIC, FALLING, NEWEST>(
                 p,
                 [self.rx[j], self.ry[j], self.rz[j]],
                 [self.vx[j], self.vy[j], self.vz[j]],
@@ -205,14 +217,17 @@ pub fn min_image(x: f64, side: f64, inv_side: f64) -> f64 {
 /// [`pair_time`] for one lane, written with selects only. Without `FALLING` the flight is
 /// straight (g = 0 makes every gravity term an exact zero: v − 0 = v, bit for bit), and
 /// without `PERIODIC` there is no image (L = 0 leaves d as it is): the same bits as the
-/// general form, with fewer operations.
+/// general form, with fewer operations. With `NEWEST` (the lane's stamp t_k ≤ the probe's)
+/// the later stamp is the probe's, and its flight of dt = +0 returns r + v·0 = r and
+/// v − g·0 = v: skipped. (Only a coordinate of −0 could come out as +0 there, and a zero
+/// of either sign gives d and then the time the same.)
 #[inline(always)]
-fn lane_time<const PERIODIC: bool, const FALLING: bool>(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
-    let tr = if p.t > tk { p.t } else { tk };
+fn lane_time<const PERIODIC: bool, const FALLING: bool, const NEWEST: bool>(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
+    let tr = if NEWEST || p.t > tk { p.t } else { tk };
     let flight = |r: [f64; 3], v: [f64; 3], dt: f64| {
         if FALLING { free_flight(r, v, p.g, dt) } else { ([r[0] + v[0] * dt, r[1] + v[1] * dt, r[2] + v[2] * dt], v) }
     };
-    let (ri, vi) = flight(p.r, p.v, tr - p.t);
+    let (ri, vi) = if NEWEST { (p.r, p.v) } else { flight(p.r, p.v, tr - p.t) };
     let (rk, vk) = flight(rk, vk, tr - tk);
     let d = sub(rk, ri);
     let d = if PERIODIC { [min_image(d[0], p.side, p.inv_side), min_image(d[1], p.side, p.inv_side), min_image(d[2], p.side, p.inv_side)] } else { d };
@@ -238,7 +253,7 @@ fn lane_time<const PERIODIC: bool, const FALLING: bool>(p: &Probe, rk: [f64; 3],
 /// gap, without branches.
 #[inline(always)]
 pub fn pair_time(p: &Probe, rk: [f64; 3], vk: [f64; 3], tk: f64) -> f64 {
-    lane_time::<true, true>(p, rk, vk, tk)
+    lane_time::<true, true, false>(p, rk, vk, tk)
 }
 
 #[cfg(test)]
@@ -247,18 +262,21 @@ mod tests {
     use rand::{RngExt, SeedableRng};
 
     /// The batched times equal the one-pair formula bit for bit, whatever the lanes hold,
-    /// in the box and in the chamber.
+    /// in the box and in the chamber, with the probe's stamp among the lanes' or later than
+    /// all of them (the probe just collided).
     #[test]
     fn batch_equals_one_pair_at_a_time() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
         let (mut hits, mut misses) = (0, 0);
         for &(g, side) in &[(9.81, 0.0), (0.0, 0.05), (0.0, 0.0), (9.81, 0.05)] {
-            for _ in 0..200 {
+            for round in 0..400 {
+                let newest = round % 2 == 1;
                 let mut u = |s: f64| rng.random_range(-s..s);
                 let probe = Probe {
                     r: [u(0.004), u(0.004), u(0.004)],
                     v: [u(1.0), u(1.0), u(1.0)],
-                    t: u(0.001).abs(),
+                    t: if newest { 0.001 } else { u(0.001).abs() },
+                    newest,
                     g,
                     sigma2: 0.003 * 0.003,
                     side,
@@ -281,11 +299,15 @@ mod tests {
                 // case, and the general one.
                 for general in [false, true] {
                     batch.time = [f64::NAN; LANES];
-                    match (general || side != 0.0, general || g != 0.0) {
-                        (true, true) => batch.solve_lanes::<true, true>(&probe),
-                        (true, false) => batch.solve_lanes::<true, false>(&probe),
-                        (false, true) => batch.solve_lanes::<false, true>(&probe),
-                        (false, false) => batch.solve_lanes::<false, false>(&probe),
+                    match (general || side != 0.0, general || g != 0.0, newest && !general) {
+                        (true, true, false) => batch.solve_lanes::<true, true, false>(&probe),
+                        (true, false, false) => batch.solve_lanes::<true, false, false>(&probe),
+                        (false, true, false) => batch.solve_lanes::<false, true, false>(&probe),
+                        (false, false, false) => batch.solve_lanes::<false, false, false>(&probe),
+                        (true, true, true) => batch.solve_lanes::<true, true, true>(&probe),
+                        (true, false, true) => batch.solve_lanes::<true, false, true>(&probe),
+                        (false, true, true) => batch.solve_lanes::<false, true, true>(&probe),
+                        (false, false, true) => batch.solve_lanes::<false, false, true>(&probe),
                     }
                     for k in 0..n {
                         assert_eq!(batch.time[k].to_bits(), scalar[k].to_bits(), "lane {k}, portable loop");
@@ -303,7 +325,7 @@ mod tests {
     #[test]
     fn head_on_contact() {
         let sigma = 0.003;
-        let probe = Probe { r: [0.0; 3], v: [1.0, 0.0, 0.0], t: 0.0, g: 9.81, sigma2: sigma * sigma, side: 0.0, inv_side: 0.0 };
+        let probe = Probe { r: [0.0; 3], v: [1.0, 0.0, 0.0], t: 0.0, g: 9.81, sigma2: sigma * sigma, side: 0.0, inv_side: 0.0, newest: false };
         // 2σ apart, closing at 2 m/s: contact after σ / 2 m/s (gravity acts on both alike).
         let t = pair_time(&probe, [2.0 * sigma, 0.0, 0.0], [-1.0, 0.0, 0.0], 0.0);
         assert!((t - sigma / 2.0).abs() < 1e-15, "{t}");

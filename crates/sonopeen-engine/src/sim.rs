@@ -1051,7 +1051,7 @@ impl Simulation {
             Walls::Box { side, inv_side } => (side, inv_side),
             Walls::Chamber { .. } | Walls::Floor => (0.0, 0.0),
         };
-        Probe { r: p.r, v: p.v, t: p.t, g, sigma2: self.sigma2, side, inv_side }
+        Probe { r: p.r, v: p.v, t: p.t, g, sigma2: self.sigma2, side, inv_side, newest: p.t == self.time }
     }
 
     /// Time at which spheres i and k, on their current flights under the same gravity `g`
