@@ -261,7 +261,7 @@ impl Grid {
     /// stale values), while records have their first size (no cell has overflowed).
     #[inline(always)]
     pub fn record(&self, cell: usize) -> Option<&[u32; 8]> {
-        if self.cap != 7 {
+        if !self.has_records() {
             return None;
         }
         // Wrapping: a cell's index is below the grid's size, and a wrapped one would fail
@@ -275,7 +275,7 @@ impl Grid {
     /// stencil read with one bounds check.
     #[inline(always)]
     pub fn row_records(&self, first: usize) -> Option<&[u32; 24]> {
-        if self.cap != 7 {
+        if !self.has_records() {
             return None;
         }
         // Wrapping: as in `record`.

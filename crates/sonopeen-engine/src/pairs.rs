@@ -157,15 +157,17 @@ impl Batch {
     #[inline]
     pub fn solve(&mut self, probe: &Probe) {
         debug_assert!(!probe.newest || self.t[..self.len].iter().all(|&t| t <= probe.t));
-        match (probe.side != 0.0, probe.g != 0.0, probe.newest) {
-            (true, true, false) => self.solve_for::<true, true, false>(probe),
-            (true, false, false) => self.solve_for::<true, false, false>(probe),
-            (false, true, false) => self.solve_for::<false, true, false>(probe),
-            (false, false, false) => self.solve_for::<false, false, false>(probe),
-            (true, true, true) => self.solve_for::<true, true, true>(probe),
-            (true, false, true) => self.solve_for::<true, false, true>(probe),
-            (false, true, true) => self.solve_for::<false, true, true>(probe),
-            (false, false, true) => self.solve_for::<false, false, true>(probe),
+        if probe.newest { self.solve_case::<true>(probe) } else { self.solve_case::<false>(probe) }
+    }
+
+    /// [`Batch::solve`] for one value of `NEWEST`: the box's and the chamber's cases.
+    #[inline(always)]
+    fn solve_case<const NEWEST: bool>(&mut self, probe: &Probe) {
+        match (probe.side != 0.0, probe.g != 0.0) {
+            (true, true) => self.solve_for::<true, true, NEWEST>(probe),
+            (true, false) => self.solve_for::<true, false, NEWEST>(probe),
+            (false, true) => self.solve_for::<false, true, NEWEST>(probe),
+            (false, false) => self.solve_for::<false, false, NEWEST>(probe),
         }
     }
 

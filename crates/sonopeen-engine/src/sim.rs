@@ -433,9 +433,10 @@ impl Simulation {
                 // 1.459 and 1.550 G, their fewer crossings outweighed by fuller stencils.
                 // Parts' features stay in cells of σ without a margin, whose exits bound
                 // their searches.
-                let tall = if config.parts.is_empty() { 2.0 } else { 1.0 };
+                let spheres_only = config.parts.is_empty();
+                let tall = if spheres_only { 2.0 } else { 1.0 };
                 let grid = Grid::new([-rw, -rw, z_lo], [2.0 * rw, 2.0 * rw, z_hi - z_lo], [sigma, sigma, tall * sigma], false, n);
-                let grid = if config.parts.is_empty() { grid.with_hysteresis(sigma) } else { grid };
+                let grid = if spheres_only { grid.with_hysteresis(sigma) } else { grid };
                 // A part that replaces the cover closes the chamber instead of its plane.
                 let cover_z = if config.parts.iter().any(|p| p.closes_top) { f64::INFINITY } else { z_hi };
                 (Walls::Chamber { rw2: rw * rw, cover_z }, grid)
@@ -2407,6 +2408,16 @@ mod tests {
         c
     }
 
+    /// Asserts that two runs of `name` reported the very collisions (compared through their
+    /// exact decimal forms, which tell every bit apart) and ended in the very lazy states.
+    fn assert_same_run(name: &str, a: &[Collision], b: &[Collision], sim_a: &Simulation, sim_b: &Simulation) {
+        assert_eq!(a.len(), b.len(), "{name}");
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
+        }
+        assert_eq!(format!("{:?}", sim_a.lazy_states()), format!("{:?}", sim_b.lazy_states()), "{name}");
+    }
+
     /// Fetching ahead changes no event: with its prefetches turned on (as past
     /// [`FETCH_AHEAD_FROM`] spheres), a driven chamber, one whose side wall holds spheres,
     /// and the periodic box on cells and on neighbour lists report the very collisions and
@@ -2429,11 +2440,7 @@ mod tests {
             plain.run_until(t_end, &mut a).unwrap_or_else(|e| panic!("{name}: {e}"));
             ahead.run_until(t_end, &mut b).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(a.len() > 20_000, "{name}: {} collisions", a.len());
-            assert_eq!(a.len(), b.len(), "{name}");
-            for (x, y) in a.iter().zip(&b) {
-                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
-            }
-            assert_eq!(format!("{:?}", plain.lazy_states()), format!("{:?}", ahead.lazy_states()), "{name}");
+            assert_same_run(name, &a, &b, &plain, &ahead);
         }
     }
 
@@ -2455,11 +2462,7 @@ mod tests {
             margin.run_until(t_end, &mut a).unwrap_or_else(|e| panic!("{name}: {e}"));
             none.run_until(t_end, &mut b).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert!(a.len() > 5000, "{name}: {} collisions", a.len());
-            assert_eq!(a.len(), b.len(), "{name}");
-            for (x, y) in a.iter().zip(&b) {
-                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
-            }
-            assert_eq!(format!("{:?}", margin.lazy_states()), format!("{:?}", none.lazy_states()), "{name}");
+            assert_same_run(name, &a, &b, &margin, &none);
             assert!(margin.counters().crossings < none.counters().crossings, "{name}: {} against {}", margin.counters().crossings, none.counters().crossings);
             if name.starts_with("sliding") {
                 assert!(margin.counters().captures > 0, "{name}: spheres slide");
@@ -2506,11 +2509,7 @@ mod tests {
             }
             assert!(a.len() > 5000, "{name}: {} collisions", a.len());
             assert!(renumberings > 100, "{name}");
-            assert_eq!(a.len(), b.len(), "{name}");
-            for (x, y) in a.iter().zip(&b) {
-                assert_eq!(format!("{x:?}"), format!("{y:?}"), "{name}");
-            }
-            assert_eq!(format!("{:?}", plain.lazy_states()), format!("{:?}", shuffled.lazy_states()), "{name}");
+            assert_same_run(name, &a, &b, &plain, &shuffled);
             assert_eq!(plain.counters().total(), shuffled.counters().total(), "{name}");
             if name.starts_with("sliding") {
                 assert!(plain.counters().captures > 0, "{name}: spheres slide");
