@@ -14,19 +14,27 @@ use std::time::Instant;
 #[derive(Args)]
 pub struct BenchArgs {
     /// Collisions timed per box workload.
-    #[arg(long, default_value_t = 5_000_000)]
+    #[arg(long, default_value_t = 5_000_000, value_parser = clap::value_parser!(u64).range(1..))]
     box_collisions: u64,
     /// Simulated seconds timed per chamber workload.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long, default_value_t = 2.0, value_parser = positive_seconds)]
     chamber_seconds: f64,
     /// Instead: measure recording on the Table 1 N = 1000 preset (slowdown against not
     /// recording, bytes per collision) and replay speed, over this many simulated seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = positive_seconds)]
     recording: Option<f64>,
     /// Run only the workload of this name (e.g. "chamber table1-n1000"), or those whose
     /// name contains this text (e.g. "N=4000"), to time or profile them alone.
     #[arg(long, value_name = "TEXT")]
     only: Option<String>,
+}
+
+/// A number of simulated seconds: finite and above 0 (a time of 0 or less would time nothing).
+fn positive_seconds(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 => Ok(s),
+        _ => Err(format!("{text} is not a number of seconds > 0")),
+    }
 }
 
 fn box_config(count: u32, packing_fraction: f64) -> anyhow::Result<sonopeen_engine::Config> {
@@ -104,15 +112,19 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     if let Some(seconds) = args.recording {
         return bench_recording(seconds);
     }
-    println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
     const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
     const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
     let box_name = |count: u32, phi: f64| format!("periodic box N={count} phi={phi:.2}");
+    let names: Vec<String> = BOXES.iter().map(|&(count, phi)| box_name(count, phi)).chain(CHAMBERS.iter().map(|c| format!("chamber {c}"))).collect();
     // A workload's exact name picks it alone; other text, every workload whose name holds it.
-    let exact = args.only.as_deref().is_some_and(|only| {
-        BOXES.iter().any(|&(count, phi)| only == box_name(count, phi)) || CHAMBERS.iter().any(|c| only == format!("chamber {c}"))
-    });
+    let exact = args.only.as_deref().is_some_and(|only| names.iter().any(|name| name == only));
     let wanted = |name: &str| args.only.as_deref().is_none_or(|only| if exact { name == only } else { name.contains(only) });
+    if let Some(only) = args.only.as_deref()
+        && !names.iter().any(|name| wanted(name))
+    {
+        anyhow::bail!("--only `{only}` names no workload; the workloads are: {}", names.join(", "));
+    }
+    println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
     for (count, phi) in BOXES {
         let name = box_name(count, phi);
         if !wanted(&name) {

@@ -58,6 +58,10 @@ fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
         (&["run", "--preset", "table1-n200", "--set", "gravity"], &["bad override `gravity`"]),
         (&["run", "--config", "/nonexistent/x.toml"], &["cannot read configuration file /nonexistent/x.toml"]),
         (&["run", "--preset", "table1-n200", "--duration", "-1"], &["run.duration_s"]),
+        (&["bench", "--only", "nothing"], &["--only `nothing` names no workload", "chamber table1-n1000"]),
+        (&["bench", "--chamber-seconds=-1"], &["--chamber-seconds", "-1", "> 0"]),
+        (&["bench", "--recording", "0"], &["--recording", "0", "> 0"]),
+        (&["bench", "--box-collisions", "0"], &["--box-collisions", "0"]),
     ];
     for (args, needles) in cases {
         let (ok, _, err) = sonopeen(args);
