@@ -1176,7 +1176,7 @@ impl Simulation {
         }
         let p = &self.p[i];
         let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
-        if self.plate.band_entry(&vert, self.half_sigma, p.t) > best.0 {
+        if !self.plate.may_touch_by(&vert, self.half_sigma, p.t, best.0) {
             return;
         }
         let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);

@@ -139,18 +139,25 @@ impl Plate {
         (s0 + v * (t - self.ramp_start(k)), v)
     }
 
-    /// A lower bound on [`Plate::next_contact`], for one quadratic: when the sphere's
-    /// centre comes down into the band the moving plate sweeps, z ≤ σ/2 + A (`t_from` if it
-    /// is there already). It is the very time `next_contact` flies to first, so a caller
-    /// that has an event before it can skip the ramp walk. A static plate has no band:
-    /// `t_from`.
-    pub fn band_entry(&self, p: &Vertical, half_sigma: f64, t_from: f64) -> f64 {
-        if self.is_static() {
-            return t_from;
+    /// Whether a sphere on the vertical motion `p` may touch the plate by `t_until`: false
+    /// only when [`Plate::next_contact`] from `t_from` is certainly later, so that a caller
+    /// with an event at `t_until` can skip the ramp walk.
+    ///
+    /// Contact needs the centre in the band the moving plate sweeps, z ≤ σ/2 + A. Under
+    /// gravity (g ≥ 0) the height is concave (or linear) in time, so its lowest point on
+    /// [t_from, t_until] is at one end: if both ends lie above the band, the sphere does
+    /// not enter it in between. No root is solved (where finding the time of entry took a
+    /// square root and a division, on the critical path of every prediction). The ends
+    /// must clear the band by 10⁻⁹ σ/2, far above the rounding of a height, so that a
+    /// contact computed at the band's edge is never skipped. A static plate has no band:
+    /// always true.
+    #[inline]
+    pub fn may_touch_by(&self, p: &Vertical, half_sigma: f64, t_from: f64, t_until: f64) -> bool {
+        if self.is_static() || !(t_until < f64::INFINITY) {
+            return true;
         }
-        let top = half_sigma + self.amplitude;
-        let (z, vz) = p.at(t_from);
-        if z > top { t_from + first_entry(z - top, vz, -0.5 * p.g) } else { t_from }
+        let clear = half_sigma + self.amplitude + 1e-9 * half_sigma;
+        !(p.at(t_from).0 > clear && p.at(t_until).0 > clear)
     }
 
     /// The first time ≥ `t_from` at which a sphere of radius `half_sigma` on the vertical
@@ -338,6 +345,31 @@ mod tests {
             let expect = if k % 2 == 0 { -25e-6 } else { 25e-6 };
             assert!((s - expect).abs() < 1e-18);
         }
+    }
+
+    /// The ramp walk may be skipped only where it finds no contact by then: spheres rising,
+    /// falling and turning over the band, for both waveforms, against the contact itself.
+    #[test]
+    fn skipped_walks_find_no_earlier_contact() {
+        let (mut skipped, mut kept) = (0, 0);
+        for w in [Waveform::Triangle, Waveform::Sine] {
+            let p = plate(w);
+            for k in 0..4000 {
+                let x = k as f64 / 4000.0;
+                let v = Vertical { z: 0.0015 + 30e-6 * (3.0 * x).fract() * 3.0, vz: (7.0 * x).fract() * 0.2 - 0.1, t0: 1e-3 * x, g: 9.81 };
+                let t_contact = p.next_contact(&v, 0.0015, v.t0);
+                for dt in [1e-6, 1e-5, 1e-4, 1e-3, 1e-2] {
+                    let t_until = v.t0 + dt;
+                    if p.may_touch_by(&v, 0.0015, v.t0, t_until) {
+                        kept += 1;
+                    } else {
+                        skipped += 1;
+                        assert!(t_contact > t_until, "{w:?}: contact at {t_contact} skipped before {t_until}");
+                    }
+                }
+            }
+        }
+        assert!(skipped > 1000 && kept > 1000, "{skipped} skipped, {kept} kept");
     }
 
     #[test]
