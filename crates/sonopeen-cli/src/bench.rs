@@ -5,7 +5,8 @@
 //! - the chamber with the Table 1 presets at N = 200 and N = 1000, and the large chamber
 //!   (`large-r100-n8000`: R = 100 mm, N = 8000, the paper's areal density).
 //!
-//! Each workload is equilibrated first, then timed on one thread.
+//! Each workload is equilibrated first, then timed on one thread. `--against` compares two
+//! builds the way the host's drift allows: paired runs, alternating, and the median ratio.
 
 use clap::Args;
 use sonopeen_engine::Simulation;
@@ -27,6 +28,15 @@ pub struct BenchArgs {
     /// name contains this text (e.g. "N=4000"), to time or profile them alone.
     #[arg(long, value_name = "TEXT")]
     only: Option<String>,
+    /// Instead: compare this build with another `sonopeen` binary, in alternating runs (each
+    /// workload timed by each binary in its own process, in turn, the first of the two
+    /// swapping every round), and report the median of the ratios of their wall times. On a
+    /// host whose speed drifts from minute to minute, only such paired ratios compare.
+    #[arg(long, value_name = "BINARY")]
+    against: Option<std::path::PathBuf>,
+    /// Rounds of a comparison (`--against`).
+    #[arg(long, default_value_t = 11, value_parser = clap::value_parser!(u32).range(1..), requires = "against")]
+    rounds: u32,
 }
 
 /// A number of simulated seconds: finite and above 0 (a time of 0 or less would time nothing).
@@ -108,22 +118,125 @@ fn bench_recording(seconds: f64) -> anyhow::Result<()> {
     Ok(())
 }
 
+const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
+const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
+
+fn box_name(count: u32, phi: f64) -> String {
+    format!("periodic box N={count} phi={phi:.2}")
+}
+
+/// Every workload's name, boxes first.
+fn workloads() -> Vec<String> {
+    BOXES.iter().map(|&(count, phi)| box_name(count, phi)).chain(CHAMBERS.iter().map(|c| format!("chamber {c}"))).collect()
+}
+
+/// The workloads that `--only` picks: a workload's exact name picks it alone; other text,
+/// every workload whose name holds it; none, all. An error, listing them, if it picks none.
+fn chosen(only: Option<&str>) -> anyhow::Result<Vec<String>> {
+    let names = workloads();
+    let Some(only) = only else { return Ok(names) };
+    let exact = names.iter().any(|name| name == only);
+    let picked: Vec<String> = names.iter().filter(|name| if exact { *name == only } else { name.contains(only) }).cloned().collect();
+    if picked.is_empty() {
+        anyhow::bail!("--only `{only}` names no workload; the workloads are: {}", names.join(", "));
+    }
+    Ok(picked)
+}
+
+/// The wall time of `workload` in the table that `sonopeen bench` printed, from the line's
+/// collisions and collisions per second (the fourth and second columns from the right; a
+/// chamber's name is followed by its simulated seconds in brackets): to six figures or more,
+/// where the wall-time column has milliseconds.
+fn wall_time_in(table: &str, workload: &str) -> Option<f64> {
+    table.lines().find_map(|line| {
+        let rest = line.strip_prefix(workload)?;
+        if !(rest.starts_with(' ')) {
+            return None;
+        }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        let k = fields.len().checked_sub(4)?;
+        let (collisions, rate): (f64, f64) = (fields[k].parse().ok()?, fields[k + 2].parse().ok()?);
+        let wall = collisions / rate;
+        (wall.is_finite() && wall > 0.0).then_some(wall)
+    })
+}
+
+/// The median of some numbers (the mean of the middle two of an even count).
+fn median(mut x: Vec<f64>) -> f64 {
+    x.sort_by(f64::total_cmp);
+    let n = x.len();
+    if n % 2 == 1 { x[n / 2] } else { 0.5 * (x[n / 2 - 1] + x[n / 2]) }
+}
+
+/// `sonopeen bench --against OTHER`: each chosen workload timed by this binary and by the
+/// other in alternating processes, `rounds` times each, and the median of the ratios of
+/// their wall times (this binary's over the other's: below 1 is faster).
+fn compare(args: &BenchArgs, other: &std::path::Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let this = std::env::current_exe().context("cannot find this sonopeen binary")?;
+    if !other.is_file() {
+        anyhow::bail!("--against {}: no such binary", other.display());
+    }
+    let time = |binary: &std::path::Path, workload: &str| -> anyhow::Result<f64> {
+        let out = std::process::Command::new(binary)
+            .args(["bench", "--only", workload, "--box-collisions", &args.box_collisions.to_string(), "--chamber-seconds", &args.chamber_seconds.to_string()])
+            .output()
+            .with_context(|| format!("--against: cannot run {}", binary.display()))?;
+        let table = String::from_utf8_lossy(&out.stdout);
+        if !out.status.success() {
+            anyhow::bail!("--against: `{} bench --only \"{workload}\"` failed: {}", binary.display(), String::from_utf8_lossy(&out.stderr).trim());
+        }
+        wall_time_in(&table, workload).with_context(|| format!("--against: {} printed no time for `{workload}` (a build without that workload?)", binary.display()))
+    };
+    let picked = chosen(args.only.as_deref())?;
+    println!("{:<34} {:>8} {:>12} {:>12} {:>12} {:>12} {:>14}", "workload", "rounds", "this min s", "this med s", "other min s", "other med s", "median ratio");
+    for workload in picked {
+        let (mut mine, mut theirs, mut ratios) = (vec![], vec![], vec![]);
+        for round in 0..args.rounds {
+            // The first of the two swaps every round, so that neither always runs on the
+            // host as the other left it.
+            let (a, b) = if round % 2 == 0 {
+                let a = time(&this, &workload)?;
+                (a, time(other, &workload)?)
+            } else {
+                let b = time(other, &workload)?;
+                (time(&this, &workload)?, b)
+            };
+            mine.push(a);
+            theirs.push(b);
+            ratios.push(a / b);
+        }
+        let min = |x: &[f64]| x.iter().copied().fold(f64::INFINITY, f64::min);
+        let quartiles = {
+            let mut r = ratios.clone();
+            r.sort_by(f64::total_cmp);
+            (r[(r.len() - 1) / 4], r[3 * (r.len() - 1) / 4])
+        };
+        println!(
+            "{:<34} {:>8} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>14.3}",
+            workload,
+            args.rounds,
+            min(&mine),
+            median(mine.clone()),
+            min(&theirs),
+            median(theirs.clone()),
+            median(ratios.clone())
+        );
+        println!("    ratios (this / other): quartiles {:.3} to {:.3}, all {:.3} to {:.3}", quartiles.0, quartiles.1, min(&ratios), ratios.iter().copied().fold(0.0, f64::max));
+    }
+    println!("other: {}", other.display());
+    Ok(())
+}
+
 pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     if let Some(seconds) = args.recording {
         return bench_recording(seconds);
     }
-    const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
-    const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
-    let box_name = |count: u32, phi: f64| format!("periodic box N={count} phi={phi:.2}");
-    let names: Vec<String> = BOXES.iter().map(|&(count, phi)| box_name(count, phi)).chain(CHAMBERS.iter().map(|c| format!("chamber {c}"))).collect();
-    // A workload's exact name picks it alone; other text, every workload whose name holds it.
-    let exact = args.only.as_deref().is_some_and(|only| names.iter().any(|name| name == only));
-    let wanted = |name: &str| args.only.as_deref().is_none_or(|only| if exact { name == only } else { name.contains(only) });
-    if let Some(only) = args.only.as_deref()
-        && !names.iter().any(|name| wanted(name))
-    {
-        anyhow::bail!("--only `{only}` names no workload; the workloads are: {}", names.join(", "));
+    if let Some(other) = &args.against {
+        return compare(args, other);
     }
+    let picked = chosen(args.only.as_deref())?;
+    let wanted = |name: &str| picked.iter().any(|p| p == name);
     println!("{:<34} {:>12} {:>10} {:>16} {:>18}", "workload", "collisions", "wall s", "collisions/s", "events/sim s");
     for (count, phi) in BOXES {
         let name = box_name(count, phi);

@@ -62,6 +62,10 @@ fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
         (&["bench", "--chamber-seconds=-1"], &["--chamber-seconds", "-1", "> 0"]),
         (&["bench", "--recording", "0"], &["--recording", "0", "> 0"]),
         (&["bench", "--box-collisions", "0"], &["--box-collisions", "0"]),
+        (&["bench", "--against", "/nonexistent/sonopeen"], &["--against /nonexistent/sonopeen", "no such binary"]),
+        (&["bench", "--rounds", "3"], &["--rounds", "--against"]),
+        (&["bench", "--against", env!("CARGO_BIN_EXE_sonopeen"), "--rounds", "0"], &["--rounds", "0"]),
+        (&["bench", "--against", env!("CARGO_BIN_EXE_sonopeen"), "--only", "nothing"], &["--only `nothing` names no workload"]),
     ];
     for (args, needles) in cases {
         let (ok, _, err) = sonopeen(args);
@@ -71,6 +75,21 @@ fn bad_input_gives_a_clear_error_and_a_non_zero_exit() {
             assert!(err.contains(needle), "{args:?}: `{needle}` not in: {err}");
         }
     }
+}
+
+/// A comparison runs each workload in both binaries, in turn, and reports the median ratio of
+/// their wall times: here a build against itself, whose ratio is a number near 1 (how near is
+/// the host's noise, which this does not assert).
+#[test]
+fn bench_against_another_binary_reports_paired_ratios() {
+    let me = env!("CARGO_BIN_EXE_sonopeen");
+    let (ok, out, err) = sonopeen(&["bench", "--against", me, "--rounds", "2", "--only", "chamber table1-n200", "--chamber-seconds", "0.02"]);
+    assert!(ok, "{err}");
+    let line = out.lines().find(|l| l.starts_with("chamber table1-n200 ")).unwrap_or_else(|| panic!("no workload line in {out}"));
+    let fields: Vec<f64> = line.split_whitespace().skip(2).map(|f| f.parse().unwrap()).collect();
+    assert_eq!(fields[0], 2.0, "rounds: {line}");
+    assert!(fields[1..].iter().all(|x| x.is_finite() && *x > 0.0), "{line}");
+    assert!(out.contains("quartiles"), "{out}");
 }
 
 /// Each error says its text once, on one `error:` line (a cause chained as a source as well
