@@ -150,7 +150,7 @@ fn chosen(only: Option<&str>) -> anyhow::Result<Vec<String>> {
 fn wall_time_in(table: &str, workload: &str) -> Option<f64> {
     table.lines().find_map(|line| {
         let rest = line.strip_prefix(workload)?;
-        if !(rest.starts_with(' ')) {
+        if !rest.starts_with(' ') {
             return None;
         }
         let fields: Vec<&str> = line.split_whitespace().collect();
@@ -161,11 +161,10 @@ fn wall_time_in(table: &str, workload: &str) -> Option<f64> {
     })
 }
 
-/// The median of some numbers (the mean of the middle two of an even count).
-fn median(mut x: Vec<f64>) -> f64 {
-    x.sort_by(f64::total_cmp);
-    let n = x.len();
-    if n % 2 == 1 { x[n / 2] } else { 0.5 * (x[n / 2 - 1] + x[n / 2]) }
+/// The median of numbers in ascending order (the mean of the middle two of an even count).
+fn median(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    if n % 2 == 1 { sorted[n / 2] } else { 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]) }
 }
 
 /// `sonopeen bench --against OTHER`: each chosen workload timed by this binary and by the
@@ -206,23 +205,21 @@ fn compare(args: &BenchArgs, other: &std::path::Path) -> anyhow::Result<()> {
             theirs.push(b);
             ratios.push(a / b);
         }
-        let min = |x: &[f64]| x.iter().copied().fold(f64::INFINITY, f64::min);
-        let quartiles = {
-            let mut r = ratios.clone();
-            r.sort_by(f64::total_cmp);
-            (r[(r.len() - 1) / 4], r[3 * (r.len() - 1) / 4])
-        };
+        for x in [&mut mine, &mut theirs, &mut ratios] {
+            x.sort_by(f64::total_cmp);
+        }
+        let last = ratios.len() - 1;
         println!(
             "{:<34} {:>8} {:>12.4} {:>12.4} {:>12.4} {:>12.4} {:>14.3}",
             workload,
             args.rounds,
-            min(&mine),
-            median(mine.clone()),
-            min(&theirs),
-            median(theirs.clone()),
-            median(ratios.clone())
+            mine[0],
+            median(&mine),
+            theirs[0],
+            median(&theirs),
+            median(&ratios)
         );
-        println!("    ratios (this / other): quartiles {:.3} to {:.3}, all {:.3} to {:.3}", quartiles.0, quartiles.1, min(&ratios), ratios.iter().copied().fold(0.0, f64::max));
+        println!("    ratios (this / other): quartiles {:.3} to {:.3}, all {:.3} to {:.3}", ratios[last / 4], ratios[3 * last / 4], ratios[0], ratios[last]);
     }
     println!("other: {}", other.display());
     Ok(())
