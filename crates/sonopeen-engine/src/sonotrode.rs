@@ -144,9 +144,9 @@ impl Plate {
     /// with an event at `t_until` can skip the ramp walk.
     ///
     /// Contact needs the centre in the band the moving plate sweeps, z ≤ σ/2 + A. Under
-    /// gravity (g ≥ 0, as the configuration's validation requires) the height is concave (or linear) in time, so its lowest point on
-    /// [t_from, t_until] is at one end: if both ends lie above the band, the sphere does
-    /// not enter it in between. No root is solved (where finding the time of entry took a
+    /// gravity (g ≥ 0, as the configuration's validation requires) the height is concave
+    /// (or linear) in time, so its lowest point on [t_from, t_until] is at one end: if both
+    /// ends lie above the band, the sphere does not enter it in between. No root is solved (where finding the time of entry took a
     /// square root and a division, on the critical path of every prediction). The ends
     /// must clear the band by 10⁻⁹ σ/2, far above the rounding of a height, so that a
     /// contact computed at the band's edge is never skipped. A static plate has no band:
