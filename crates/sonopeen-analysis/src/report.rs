@@ -66,7 +66,14 @@ fn field_frame(g: &FieldGrid) -> PolarsResult<DataFrame> {
 
 /// Every table of one recording's analysis, by the name of its file (without extension):
 /// what [`write_one`] writes as CSV and Parquet, and what the Python package returns.
+///
+/// A part's name is part of three file names. The configuration refuses any name that is not
+/// one ([`sonopeen_names::check`]), so a recording carries none; this is checked again
+/// here, where the name becomes a file name, whatever built the analysis.
 pub fn tables(a: &Analysis) -> Result<Vec<(String, DataFrame)>, AnalysisError> {
+    for (k, part) in a.parts.iter().enumerate() {
+        sonopeen_names::check(&format!("parts[{k}].name"), &part.name).map_err(|e| AnalysisError::Invalid(e.to_string()))?;
+    }
     let mut out = vec![
         ("nr_cover".to_string(), nr_frame(&a.nr_cover)?),
         ("nr_sonotrode".to_string(), nr_frame(&a.nr_sonotrode)?),

@@ -74,7 +74,7 @@ fn a_report_and_tables_from_a_short_recording() {
         (vec!["--ring-width-mm", "0"], "--ring-width-mm 0: must be a positive length"),
         (vec!["--coverage-maps", "1,-2"], "--coverage-maps -2"),
         (vec!["--name", "a", "--name", "b"], "--name is given 2 times for 1 recordings"),
-        (vec!["--name", "../up"], "--name `../up`: must be a plain folder name"),
+        (vec!["--name", "../up"], "invalid `--name` = \"../up\": it holds a path separator"),
     ] {
         let mut all = vec!["report", file.to_str().unwrap(), "--out", out_soft.to_str().unwrap(), "--quiet"];
         all.extend(args);

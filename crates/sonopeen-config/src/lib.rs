@@ -282,6 +282,25 @@ mod tests {
         assert_eq!(again, c);
     }
 
+    /// A part's name becomes part of file names: whatever the source (a file, `--set`, a
+    /// recording's configuration, which all pass `Config::validate`), a name that is not one
+    /// is refused naming `parts[k].name`.
+    #[test]
+    fn hostile_part_names_are_refused_naming_the_key() {
+        let pin = preset("table1-n1000-pin").unwrap().toml;
+        assert!(pin.contains("name = \"pin\""));
+        for name in ["../../../tmp/evil3", "/tmp/evil", "a/b", "a\\\\b", "a\\u0000b", "a\\nb", "-rf", ".", "..", ".hidden", "ｐｉｎ", ""] {
+            let text = pin.replace("name = \"pin\"", &format!("name = \"{name}\""));
+            let config = parse(Source::Text { toml: &text, origin: "test" }, &[]).unwrap();
+            let e = config.validate().unwrap_err().to_string();
+            assert!(e.contains("`parts[0].name`") && e.contains("A-Z, a-z, 0-9"), "{name}: {e}");
+        }
+        // From `--set` too, as a whole table.
+        let set = format!("parts=[{{ name = \"{}\", mesh = \"../meshes/pin.stl\", unit = \"mm\", restitution = {{ law = \"constant\", c = 0.6 }} }}]", "x".repeat(10_000));
+        let e = load(Source::Preset("table1-n1000"), &[set]).unwrap_err().to_string();
+        assert!(e.contains("`parts[0].name`") && e.contains("10000 characters") && e.len() < 600, "{e}");
+    }
+
     #[test]
     fn errors_name_the_field() {
         let cases = [

@@ -896,8 +896,10 @@ impl Config {
         let (radius_m, height_m) = (self.domain.outer_radius_m(), self.domain.height_m());
         for (k, part) in self.parts.iter().enumerate() {
             let field = format!("parts[{k}]");
-            if part.name.trim().is_empty() {
-                return Err(err(&format!("{field}.name"), part.name.as_str(), "a name is required"));
+            // The name becomes part of file names (`part_<name>_triangles.csv`), whether the
+            // configuration comes from TOML, `--set`, Python or a recording.
+            if let Err(e) = sonopeen_names::check(&format!("{field}.name"), &part.name) {
+                return Err(ConfigError { field: e.key, value: e.value, allowed: e.why });
             }
             if self.parts[..k].iter().any(|p| p.name == part.name) {
                 return Err(err(&format!("{field}.name"), part.name.as_str(), "each part needs its own name"));

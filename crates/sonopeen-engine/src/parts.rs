@@ -30,7 +30,8 @@ use std::sync::Arc;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Part {
-    /// The part's name, as analyses report it.
+    /// The part's name, as analyses report it and in their file names
+    /// (`part_<name>_triangles.csv`): a name by [`sonopeen_names::check`]'s rule.
     pub name: String,
     /// The mesh file, STL (binary or ASCII) or Wavefront OBJ, as the configuration gives it.
     pub mesh: String,

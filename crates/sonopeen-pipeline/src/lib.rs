@@ -310,20 +310,77 @@ impl Sweep {
     }
 }
 
+/// Refuses a run name that sweep `index` generates (`<sweep>-<key>-<value>`) and that is no
+/// name: a swept value such as `"../x"` or `"a b"` would make the recording's file name.
+fn check_generated(index: usize, runs: &[RunSpec]) -> anyhow::Result<()> {
+    for r in runs {
+        let swept = r.set.last().map_or(String::new(), |kv| format!(" (for {})", sonopeen_names::shown(kv)));
+        sonopeen_names::check(&format!("sweeps[{index}]: the run name it generates{swept}"), &r.name)?;
+    }
+    Ok(())
+}
+
 impl Pipeline {
     /// Reads `<dir>/pipeline.toml`.
     pub fn load(dir: &Path) -> anyhow::Result<Pipeline> {
         let path = dir.join("pipeline.toml");
         let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
-        toml::from_str(&text).with_context(|| format!("{} is not a valid pipeline", path.display()))
+        let p: Pipeline = toml::from_str(&text).with_context(|| format!("{} is not a valid pipeline", path.display()))?;
+        p.validate_names().with_context(|| format!("{} is not a valid pipeline", path.display()))?;
+        Ok(p)
+    }
+
+    /// Refuses every name of the pipeline that is not a name ([`sonopeen_names::check`]):
+    /// the pipeline's, its runs', sweeps' and analyses' (each becomes part of a file or folder
+    /// name under `out/`), and those its report refers to, whose files it reads and copies
+    /// (a figure's `file` is a path inside its analysis' folder: names joined by `/`). The
+    /// names that sweeps generate are checked in [`Pipeline::jobs`].
+    pub fn validate_names(&self) -> anyhow::Result<()> {
+        use sonopeen_names::check;
+        check("name", &self.name)?;
+        for (k, r) in self.runs.iter().enumerate() {
+            check(&format!("runs[{k}].name"), &r.name)?;
+        }
+        for (k, s) in self.sweeps.iter().enumerate() {
+            check(&format!("sweeps[{k}].name"), &s.name)?;
+        }
+        for (k, a) in self.analyses.iter().enumerate() {
+            check(&format!("analyses[{k}].name"), &a.name)?;
+        }
+        let Some(r) = &self.report else { return Ok(()) };
+        for (k, f) in r.figures.iter().enumerate() {
+            check(&format!("report.figures[{k}].analysis"), &f.analysis)?;
+            sonopeen_names::relative(&format!("report.figures[{k}].file"), &f.file)?;
+        }
+        for (k, c) in r.compare.iter().enumerate() {
+            check(&format!("report.compare[{k}].analysis"), &c.analysis)?;
+            // A crossover compares two runs, `a|b`.
+            for run in c.run.split('|') {
+                check(&format!("report.compare[{k}].run"), run)?;
+            }
+        }
+        for (k, t) in r.table.iter().enumerate() {
+            for (j, a) in t.analyses.iter().enumerate() {
+                check(&format!("report.table[{k}].analyses[{j}]"), a)?;
+            }
+        }
+        for (k, t) in r.rank.iter().enumerate() {
+            for (j, a) in t.analyses.iter().enumerate() {
+                check(&format!("report.rank[{k}].analyses[{j}]"), a)?;
+            }
+        }
+        Ok(())
     }
 
     /// Every run, sweeps expanded, with its resolved configuration and cache file.
     pub fn jobs(&self, dir: &Path) -> anyhow::Result<Vec<Job>> {
+        self.validate_names()?;
         let mut specs: Vec<RunSpec> = self.runs.clone();
-        for s in &self.sweeps {
+        for (index, s) in self.sweeps.iter().enumerate() {
+            let first = specs.len();
             if !s.grid.is_empty() || !s.points.is_empty() {
                 specs.extend(s.combinations()?);
+                check_generated(index, &specs[first..])?;
                 continue;
             }
             if s.key.is_empty() {
@@ -350,6 +407,7 @@ impl Pipeline {
                 let preset = s.presets.get(k).cloned().unwrap_or_else(|| s.preset.clone());
                 specs.push(RunSpec { name: format!("{}-{short}-{v}", s.name), preset, set });
             }
+            check_generated(index, &specs[first..])?;
         }
         let version = software_version();
         let mut jobs = Vec::new();
@@ -360,7 +418,9 @@ impl Pipeline {
                 .with_context(|| format!("run `{}`", r.name))?;
             let toml = sonopeen_config::to_toml(&config);
             let hash = sha(&[&toml, &version]);
-            let file = dir.join("out").join("runs").join(format!("{}-{hash}.mcap", r.name));
+            let runs = dir.join("out").join("runs");
+            let file = runs.join(format!("{}-{hash}.mcap", r.name));
+            sonopeen_names::confine(&runs, &file)?;
             jobs.push(Job { name: r.name, preset: r.preset, set, config, hash, file });
         }
         let mut names: Vec<&str> = jobs.iter().map(|j| j.name.as_str()).collect();
@@ -520,7 +580,8 @@ pub fn analyse_all(p: &Pipeline, dir: &Path, jobs: &[Job], progress: &dyn Progre
     let mut out = BTreeMap::new();
     for a in &p.analyses {
         let inputs = p.inputs(a, jobs)?;
-        let target = dir.join("out").join("analyses").join(&a.name);
+        let analyses = dir.join("out").join("analyses");
+        let target = sonopeen_names::join(&analyses, "analyses[].name", &a.name)?;
         let materials = match &a.materials {
             Some(path) => {
                 let path = dir.join(path);
@@ -556,7 +617,9 @@ pub fn analyse_all(p: &Pipeline, dir: &Path, jobs: &[Job], progress: &dyn Progre
             progress.message(&format!("analysis {}: {}", a.name, job.name));
             let analysis = analyse(&rec, &options, |_, _| {})?;
             let l = label(job, a.label_key.as_deref());
-            report::write_one(&analysis, &l, &target.join(&job.name))?;
+            let folder = target.join(&job.name);
+            sonopeen_names::confine(&target, &folder)?;
+            report::write_one(&analysis, &l, &folder)?;
             results.push((job.name.clone(), analysis));
         }
         if fresh {
@@ -767,9 +830,11 @@ pub fn write_report(p: &Pipeline, dir: &Path, jobs: &[Job], wall_s: f64) -> anyh
         md.push_str("\n## Figures\n\n");
     }
     for f in &r.figures {
-        let src = dir.join("out").join("analyses").join(&f.analysis).join(&f.file);
+        let analyses = dir.join("out").join("analyses");
+        let src = sonopeen_names::join(&analyses, "report.figures[].analysis", &f.analysis)?.join(sonopeen_names::relative("report.figures[].file", &f.file)?);
         let name = format!("{}-{}", f.analysis, f.file.replace('/', "-"));
-        std::fs::copy(&src, figs.join(&name)).with_context(|| format!("cannot copy {}", src.display()))?;
+        let dst = sonopeen_names::join(&figs, "report.figures[]", &name)?;
+        std::fs::copy(&src, &dst).with_context(|| format!("cannot copy {}", src.display()))?;
         md.push_str(&format!("![{}](figures/{name})\n\n*{}*\n\n", f.caption.replace('\n', " "), f.caption.trim()));
     }
     if !r.discussion.trim().is_empty() {

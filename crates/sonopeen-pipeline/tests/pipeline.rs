@@ -257,3 +257,71 @@ runs = ["g", "p"]
     }
     std::fs::remove_dir_all(&d).ok();
 }
+
+/// Hostile names at every entry point of a pipeline: each is refused naming its key, or,
+/// where a sweep's value only becomes part of a longer name (`s-count-..`), that name stays
+/// one component inside `out/runs`. Nothing is written: the checks come first.
+#[test]
+fn hostile_names_are_refused_at_every_entry_point() {
+    // As TOML basic strings (escaped), then what each entry point must say.
+    let long = "a".repeat(10_000);
+    let hostile = [
+        "..",
+        ".",
+        "../../../tmp/evil",
+        "/tmp/evil",
+        "a/b",
+        "a\\\\b",
+        "a\\u0000b",
+        "a\\nb",
+        "-rf",
+        ".hidden",
+        long.as_str(),
+        "ｅｖｉｌ",
+        "pіn",
+        "a∕b",
+        "",
+    ];
+    let run = "[[runs]]\nname = \"r\"\npreset = \"table1-n50\"\n";
+    let fields: [(&str, &dyn Fn(&str) -> String); 8] = [
+        ("`name`", &|h| format!("name = \"{h}\"\n{run}")),
+        ("`runs[0].name`", &|h| format!("name = \"x\"\n[[runs]]\nname = \"{h}\"\npreset = \"table1-n50\"\n")),
+        ("`sweeps[0].name`", &|h| format!("name = \"x\"\n[[sweeps]]\nname = \"{h}\"\npreset = \"table1-n50\"\nkey = \"run.seed\"\nvalues = [1]\n")),
+        ("`analyses[0].name`", &|h| format!("name = \"x\"\n{run}[[analyses]]\nname = \"{h}\"\nruns = [\"r\"]\n")),
+        ("`report.figures[0].analysis`", &|h| format!("name = \"x\"\n{run}[report]\ntitle = \"t\"\n[[report.figures]]\nanalysis = \"{h}\"\nfile = \"a.png\"\ncaption = \"c\"\n")),
+        ("`report.figures[0].file`", &|h| format!("name = \"x\"\n{run}[report]\ntitle = \"t\"\n[[report.figures]]\nanalysis = \"a\"\nfile = \"{h}\"\ncaption = \"c\"\n")),
+        ("`report.compare[0].run`", &|h| format!("name = \"x\"\n{run}[report]\ntitle = \"t\"\n[[report.compare]]\nquantity = \"q\"\npaper = 1.0\nanalysis = \"a\"\nrun = \"{h}\"\nfield = \"f\"\n")),
+        ("`sweeps[0]: the run name it generates", &|h| format!("name = \"x\"\n[[sweeps]]\nname = \"s\"\npreset = \"table1-n50\"\nkey = \"sonotrode.waveform\"\nvalues = [\"{h}\"]\n")),
+    ];
+    let mut refused = 0;
+    for (k, (key, toml)) in fields.iter().enumerate() {
+        for (j, h) in hostile.iter().enumerate() {
+            let d = dir(&format!("hostile-{k}-{j}"), &toml(h));
+            let result = Pipeline::load(&d).and_then(|p| p.jobs(&d));
+            match result {
+                Err(e) => {
+                    let msg = format!("{e:#}");
+                    let config_refusal = key.starts_with("`sweeps[0]:") && msg.contains("sonotrode.waveform");
+                    assert!(msg.contains(key) || config_refusal, "{key} = {h:?}: {msg}");
+                    assert!(msg.len() < 1200, "{key}: a long value is shortened: {msg}");
+                    refused += 1;
+                }
+                Ok(_) if key.starts_with("`report.figures[0].file") && *h == "a/b" => {
+                    // A figure's file is a path inside its analysis' folder: names joined by `/`.
+                }
+                Ok(jobs) => {
+                    // Only a sweep's value may pass, as part of a longer name; its file is one
+                    // component inside out/runs.
+                    assert!(key.starts_with("`sweeps[0]:"), "{key} = {h:?} was accepted");
+                    for j in &jobs {
+                        assert_eq!(j.file.parent(), Some(d.join("out").join("runs").as_path()), "{h:?}");
+                        assert!(sonopeen_names::is_name(j.file.file_name().unwrap().to_str().unwrap()), "{h:?}");
+                    }
+                }
+            }
+            assert!(!d.join("out").exists(), "{key} = {h:?}: nothing is written");
+            std::fs::remove_dir_all(&d).ok();
+        }
+    }
+    assert!(refused >= 7 * hostile.len(), "{refused} refusals");
+}

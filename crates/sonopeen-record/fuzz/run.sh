@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Coverage-guided fuzzing of the recording reader (libFuzzer through cargo-fuzz) on the
+# Coverage-guided fuzzing of the recording reader, and of the report on what it reads
+# (libFuzzer through cargo-fuzz) on the
 # stable toolchain, which is all these machines have: RUSTC_BOOTSTRAP=1 lets stable rustc
 # take the -Z flags that cargo-fuzz passes, and --sanitizer none drops AddressSanitizer
 # (stable ships no sanitizer runtimes). Safe Rust needs no ASan to be checked for panics,
@@ -8,17 +9,25 @@
 #   crates/sonopeen-record/fuzz/run.sh [SECONDS]      # default 600
 #   FUZZ_RUNS=N FUZZ_SEED=S crates/sonopeen-record/fuzz/run.sh   # N inputs from seed S: a
 #                                                     # deterministic run (what CI does)
+#   FUZZ_TARGET=report crates/sonopeen-record/fuzz/run.sh [SECONDS]
+#
+# Targets (FUZZ_TARGET, default `reader`):
+# - `reader`: any bytes opened as a recording, replayed and sampled;
+# - `report`: any bytes that open as a recording analysed and reported as `sonopeen-analyse
+#   report` does, into a folder of its own; it fails if anything is written beside it.
 #
 # Seeds: small real recordings made by `sonopeen run` (every channel and record kind, both
-# compressions, one with a part's mesh attachment), and the corpus of earlier runs in corpus/reader (not committed). A crash
-# lands in artifacts/reader/; reproduce it with
-#   RUSTC_BOOTSTRAP=1 cargo fuzz run reader --sanitizer none artifacts/reader/<file>
+# compressions, one with a part's mesh attachment), and the corpus of earlier runs in
+# corpus/<target> (not committed). A crash lands in artifacts/<target>/; reproduce it with
+#   RUSTC_BOOTSTRAP=1 cargo fuzz run <target> --sanitizer none -O artifacts/<target>/<file>
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
 root="$(cd "$here/../../.." && pwd)"
 seconds="${1:-600}"
+target="${FUZZ_TARGET:-reader}"
+case "$target" in reader|report) ;; *) echo "FUZZ_TARGET=$target: the targets are reader and report" >&2; exit 2;; esac
 
-corpus="$here/corpus/reader"
+corpus="$here/corpus/$target"
 seeds="$here/seeds"
 mkdir -p "$corpus" "$seeds"
 # A few spheres for a few milliseconds: recordings of a few kilobytes, so that libFuzzer's
@@ -42,11 +51,11 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
   cargo install --locked cargo-fuzz@0.13.2
 fi
 cd "$here"
-cargo fuzz build --sanitizer none -O reader
+cargo fuzz build --sanitizer none -O "$target"
 limits=(-timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1)
 if [ -n "${FUZZ_RUNS:-}" ]; then
   limits+=(-runs="$FUZZ_RUNS" -seed="${FUZZ_SEED:-1}")
 else
   limits+=(-max_total_time="$seconds")
 fi
-cargo fuzz run --sanitizer none -O reader "$corpus" "$seeds" -- "${limits[@]}"
+cargo fuzz run --sanitizer none -O "$target" "$corpus" "$seeds" -- "${limits[@]}"

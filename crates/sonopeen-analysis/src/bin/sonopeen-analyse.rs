@@ -163,6 +163,7 @@ fn config_value(rec: &Recording, key: &str) -> Option<String> {
     })
 }
 
+/// The default folder of a recording's outputs: its file's stem, one path component.
 fn name_of(path: &Path) -> String {
     path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "recording".into())
 }
@@ -175,8 +176,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             if !names.is_empty() && names.len() != files.len() {
                 anyhow::bail!("--name is given {} times for {} recordings: give one per recording, or none", names.len(), files.len());
             }
-            if let Some(bad) = names.iter().find(|n| n.is_empty() || n.contains(['/', '\\']) || *n == "." || *n == "..") {
-                anyhow::bail!("--name `{bad}`: must be a plain folder name (not empty, no `/`)");
+            // Each becomes the folder OUT/<name>.
+            for n in &names {
+                sonopeen_names::check("--name", n)?;
             }
             let mut analyses = Vec::new();
             for (k, file) in files.iter().enumerate() {
@@ -211,8 +213,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     bar.set_message(format!("{name}: {stage}, t = {t:.3} s"));
                 })
                 .with_context(|| format!("analysing {}", file.display()))?;
-                let written = report::write_one(&a, &label, &out.join(&name))?;
-                bar.suspend(|| eprintln!("{}: {} impacts; {} files in {}", file.display(), a.impacts, written.len(), out.join(&name).display()));
+                let folder = out.join(&name);
+                sonopeen_names::confine(&out, &folder)?;
+                let written = report::write_one(&a, &label, &folder)?;
+                bar.suspend(|| eprintln!("{}: {} impacts; {} files in {}", file.display(), a.impacts, written.len(), folder.display()));
                 analyses.push((label, a));
             }
             bar.finish_and_clear();
