@@ -52,7 +52,11 @@ if ! cargo fuzz --version >/dev/null 2>&1; then
 fi
 cd "$here"
 cargo fuzz build --sanitizer none -O "$target"
-limits=(-timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1)
+# A report draws some forty figures: on the instrumented build one valid recording takes
+# over 10 s (measured: the seeds timed out at 10 s), so its target has two minutes.
+per_input=10
+[ "$target" = report ] && per_input=120
+limits=(-timeout="$per_input" -rss_limit_mb=2048 -malloc_limit_mb=1024 -max_len=65536 -print_final_stats=1)
 if [ -n "${FUZZ_RUNS:-}" ]; then
   limits+=(-runs="$FUZZ_RUNS" -seed="${FUZZ_SEED:-1}")
 else
