@@ -8,11 +8,11 @@
 use sonopeen_engine::config::*;
 
 /// A perfectly elastic surface.
-pub const ELASTIC: Surface = Surface::ELASTIC;
+pub const ELASTIC: RestitutionLaw = RestitutionLaw::ELASTIC;
 
 /// A constant-restitution surface with tangential coefficient `ct`.
-pub fn surface(c: f64, ct: f64) -> Surface {
-    Surface::Constant { c, tangential: ct }
+pub fn surface(c: f64, ct: f64) -> RestitutionLaw {
+    RestitutionLaw::Constant { c, tangential: ct }
 }
 
 /// A chamber configuration with every surface elastic, no TC model, and a static floor.

@@ -182,10 +182,10 @@ mod tests {
             gravity: Gravity { g_m_s2: 0.0 },
             sonotrode: Sonotrode::default(),
             restitution: Restitution {
-                pair: Surface::ELASTIC,
-                side_wall: Surface::ELASTIC,
-                cover: Surface::ELASTIC,
-                sonotrode: Surface::ELASTIC,
+                pair: RestitutionLaw::ELASTIC,
+                side_wall: RestitutionLaw::ELASTIC,
+                cover: RestitutionLaw::ELASTIC,
+                sonotrode: RestitutionLaw::ELASTIC,
             },
             collapse: Collapse { tc_s: 0.0 },
             initial: Initial { rms_speed_m_s: 1.0 },
@@ -231,7 +231,7 @@ mod tests {
 
     #[test]
     fn the_paper_chamber_is_a_modest_run() {
-        let steel = Surface::Constant { c: 0.91, tangential: 1.0 };
+        let steel = RestitutionLaw::Constant { c: 0.91, tangential: 1.0 };
         let mut config = gas(0.1, 1000);
         config.domain = Domain::Chamber { radius_m: 0.035, height_m: 0.04 };
         config.shot = Shot { count: 1000, diameter_m: 0.003, density_kg_m3: 7800.0 };

@@ -26,6 +26,9 @@
 //! - [`boundary`]: which triangles of a mesh chamber are its side wall and its cover;
 //! - [`parts`]: static parts and mesh chambers as triangle features, with the times of
 //!   impact of `sonopeen-geometry`, indexed in the neighbour grid;
+//! - `surfaces`: every surface a sphere can hit as one kind of thing (a shape, a restitution
+//!   law, an owner), and the contact it gives; `law`: the collision laws, the one place an
+//!   impulse is computed;
 //! - `cells` and `calendar`: the neighbour grid and the event queue;
 //! - `shells`: neighbour lists with a shell, for the dense periodic box;
 //! - `pairs`: sphere–sphere times of impact for a whole stencil at once, the hot loop;
@@ -42,13 +45,13 @@
 //! ```
 //! use sonopeen_engine::{config::*, Simulation};
 //!
-//! let steel = Surface::Constant { c: 0.91, tangential: 1.0 };
+//! let steel = RestitutionLaw::Constant { c: 0.91, tangential: 1.0 };
 //! let config = Config {
 //!     domain: Domain::Chamber { radius_m: 0.035, height_m: 0.040 },
 //!     shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0 },
 //!     gravity: Gravity::default(),
 //!     sonotrode: Sonotrode::default(),
-//!     restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: Surface::ELASTIC },
+//!     restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: RestitutionLaw::ELASTIC },
 //!     collapse: Collapse::default(),
 //!     initial: Initial::default(),
 //!     run: Run { seed: 1, duration_s: 0.01, warmup_s: 0.0 },
@@ -69,6 +72,7 @@ pub mod config;
 pub mod estimate;
 pub mod event;
 mod init;
+mod law;
 pub mod math;
 mod pairs;
 pub mod parts;
@@ -76,6 +80,7 @@ mod prefetch;
 mod shells;
 mod sim;
 pub mod sonotrode;
+mod surfaces;
 mod validate;
 
 pub use config::{Config, ConfigError};

@@ -86,14 +86,14 @@ fn unit_interval(field: &str, x: f64) -> Result<(), ConfigError> {
     }
 }
 
-impl Surface {
+impl RestitutionLaw {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
         match *self {
-            Surface::Constant { c, tangential } => {
+            RestitutionLaw::Constant { c, tangential } => {
                 unit_interval(&format!("{path}.c"), c)?;
                 unit_interval(&format!("{path}.tangential"), tangential)
             }
-            Surface::Threshold { c0, v0_m_s, tangential } => {
+            RestitutionLaw::Threshold { c0, v0_m_s, tangential } => {
                 unit_interval(&format!("{path}.c0"), c0)?;
                 positive(&format!("{path}.v0_m_s"), v0_m_s)?;
                 unit_interval(&format!("{path}.tangential"), tangential)

@@ -613,7 +613,7 @@ fn spheres_held_by_a_face_replay_and_resume_exactly() {
         )
         .unwrap()
     };
-    let law = sonopeen_engine::config::Surface::Constant { c: 0.5, tangential: 1.0 };
+    let law = sonopeen_engine::config::RestitutionLaw::Constant { c: 0.5, tangential: 1.0 };
     cfg.parts = vec![
         sonopeen_engine::Part::from_placed("tray", tray(), law),
         sonopeen_engine::Part::from_placed("ramp", ramp, law),

@@ -269,19 +269,19 @@ impl Default for Sonotrode {
 #[serde(deny_unknown_fields)]
 pub struct Restitution {
     /// Sphere–sphere collisions (c, or c_s in Table 1).
-    pub pair: Surface,
+    pub pair: RestitutionLaw,
     /// The cylindrical side wall (c_w).
-    pub side_wall: Surface,
+    pub side_wall: RestitutionLaw,
     /// The cover, i.e. the peened sample (c_t).
-    pub cover: Surface,
+    pub cover: RestitutionLaw,
     /// The sonotrode (c_b).
-    pub sonotrode: Surface,
+    pub sonotrode: RestitutionLaw,
 }
 
 /// The restitution law of one kind of surface: a normal law plus a tangential coefficient.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Surface {
+pub enum RestitutionLaw {
     /// A constant normal coefficient c (§3.1).
     Constant {
         /// Normal restitution, in [0, 1].
@@ -306,9 +306,9 @@ fn one() -> f64 {
     1.0
 }
 
-impl Surface {
+impl RestitutionLaw {
     /// A perfectly elastic, smooth surface.
-    pub const ELASTIC: Surface = Surface::Constant { c: 1.0, tangential: 1.0 };
+    pub const ELASTIC: RestitutionLaw = RestitutionLaw::Constant { c: 1.0, tangential: 1.0 };
 
     /// Normal restitution for a normal impact speed `v_n` ≥ 0, eq (5):
     ///
@@ -316,8 +316,8 @@ impl Surface {
     #[inline]
     pub fn normal(&self, v_n: f64) -> f64 {
         match *self {
-            Surface::Constant { c, .. } => c,
-            Surface::Threshold { c0, v0_m_s, .. } => {
+            RestitutionLaw::Constant { c, .. } => c,
+            RestitutionLaw::Threshold { c0, v0_m_s, .. } => {
                 if v_n <= v0_m_s {
                     c0
                 } else {
@@ -331,7 +331,9 @@ impl Surface {
     #[inline]
     pub fn tangential(&self) -> f64 {
         match *self {
-            Surface::Constant { tangential, .. } | Surface::Threshold { tangential, .. } => tangential,
+            RestitutionLaw::Constant { tangential, .. } | RestitutionLaw::Threshold { tangential, .. } => {
+                tangential
+            }
         }
     }
 }

@@ -1,7 +1,7 @@
 //! A part as the configuration gives it: its mesh file, where and how it is placed, and its
 //! restitution law ([`crate::parts`] turns it into the features the engine meets).
 
-use super::Surface;
+use super::RestitutionLaw;
 use serde::{Deserialize, Serialize};
 use sonopeen_geometry::TriMesh;
 use std::sync::Arc;
@@ -37,7 +37,7 @@ pub struct Part {
     #[serde(default)]
     pub translate_m: [f64; 3],
     /// Its restitution law.
-    pub restitution: Surface,
+    pub restitution: RestitutionLaw,
     /// The part replaces the cover as the peened sample: the chamber's own cover (the
     /// cylinder's plane, or a prism's or mesh chamber's top) is removed, and the part's
     /// surface closes the chamber at the top. It must then cover the chamber's cross-section,
@@ -76,7 +76,7 @@ impl LengthUnit {
 impl Part {
     /// A part from triangles already placed in the chamber, in metres (for programs that
     /// build their meshes in memory): its `mesh` names no file.
-    pub fn from_placed(name: &str, placed: TriMesh, restitution: Surface) -> Part {
+    pub fn from_placed(name: &str, placed: TriMesh, restitution: RestitutionLaw) -> Part {
         Part {
             name: name.to_string(),
             mesh: String::new(),

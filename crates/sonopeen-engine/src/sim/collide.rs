@@ -1,41 +1,18 @@
-//! Collisions: the pair rule and the wall rule with tangential restitution (eqs (1)–(3) of
-//! Micoulaut et al. 2006), the TC model of Luding & McNamara (Granular Matter 1, 113
-//! (1998)), grazing contacts, and each event reported to the sink.
+//! Collisions: a pair's, and the one path of an impact on any surface
+//! ([`Simulation::collide_surface`]), with the collision laws of [`crate::law`] (eqs
+//! (1)–(4) of Micoulaut et al. 2006, with tangential restitution), the TC model of Luding &
+//! McNamara (Granular Matter 1, 113 (1998)), grazing contacts, the holds that the surfaces
+//! give (`holds.rs`), and each event reported to the sink.
 
 use super::*;
-
-/// The wall rule, eqs (1)–(3) with tangential restitution: with n̂ the wall's normal
-/// (pointing into it), v_n the approach speed relative to the wall and v_t = v − (v·n̂) n̂
-/// the tangential velocity (the walls do not move tangentially),
-///
-/// v′ = v − (1 + c) v_n n̂ − (1 − c_T) v_t.
-#[inline]
-pub(super) fn wall_rule(v: [f64; 3], n: [f64; 3], vn: f64, c: f64, ct: f64) -> [f64; 3] {
-    let vdn = dot(v, n);
-    let mut out = [0.0; 3];
-    for a in 0..3 {
-        let vt = v[a] - vdn * n[a];
-        out[a] = v[a] - (1.0 + c) * vn * n[a] - (1.0 - ct) * vt;
-    }
-    out
-}
+use crate::law::{pair_impulse, wall_rule};
+use crate::surfaces::{Capture, Contact, LawId, SurfaceId};
 
 impl Simulation {
     /// Whether the TC model makes a collision at t of these spheres elastic.
     #[inline]
     pub(super) fn regularise(&self, t: f64, i: usize, j: Option<usize>) -> bool {
         self.tc > 0.0 && (t - self.last[i] < self.tc || j.is_some_and(|j| t - self.last[j] < self.tc))
-    }
-
-    /// Normal and tangential restitution for an impact of normal speed `vn` on `kind`.
-    #[inline]
-    pub(super) fn coefficients(&self, kind: EventKind, vn: f64, regularised: bool) -> (f64, f64) {
-        if regularised {
-            (1.0, 1.0)
-        } else {
-            let s = &self.surfaces[kind as usize];
-            (s.normal(vn), s.tangential())
-        }
     }
 
     /// Eq (4) with tangential restitution, for equal masses: with n̂ from i to j and the
@@ -56,12 +33,16 @@ impl Simulation {
         let u = sub(vi0, vj0);
         let un = dot(u, n);
         if un <= 0.0 {
-            self.grazed(EventKind::Pair, t, i, Some(j), vi0, vj0, 0.0, true, sink);
+            self.grazed(EventKind::Pair, t, i, Some(j), vi0, vj0, 0.0, None, true, sink);
             return;
         }
         let regularised = self.regularise(t, i, Some(j));
-        let (c, ct) = self.coefficients(EventKind::Pair, un, regularised);
-        let mut dv = [0.0; 3];
+        let (c, ct) = if regularised {
+            (1.0, 1.0)
+        } else {
+            let law = self.surfaces.laws.of(LawId::PAIR);
+            (law.normal(un), law.tangential())
+        };
         // A sphere the floor holds moves horizontally only: the floor takes the vertical
         // part of the impulse on it (its reaction, simultaneous with the collision). The
         // normal impulse P n then has the effective inverse mass (w_i + w_j)/m, w = 1 for a
@@ -102,10 +83,7 @@ impl Simulation {
         } else {
             0.5 * (1.0 + c) * un
         };
-        for a in 0..3 {
-            let ut = u[a] - un * n[a];
-            dv[a] = -normal * n[a] - 0.5 * (1.0 - ct) * ut;
-        }
+        let dv = pair_impulse(u, n, un, normal, ct);
         for a in 0..3 {
             self.p[i].v[a] += dv[a];
             self.p[j].v[a] -= dv[a];
@@ -131,13 +109,6 @@ impl Simulation {
         self.predict_pair(i, j);
     }
 
-    /// The side wall's outward unit normal at a position.
-    #[inline]
-    pub(super) fn wall_normal(r: [f64; 3]) -> [f64; 3] {
-        let rho = (r[0] * r[0] + r[1] * r[1]).sqrt();
-        [r[0] / rho, r[1] / rho, 0.0]
-    }
-
     /// Whether the side wall captures a sphere leaving it with velocity v: its inward speed
     /// is so small that its next hit on the curved wall would come within t_c. Those hits
     /// would follow ever faster (with c_w < c_T² they accumulate: the inelastic collapse of
@@ -149,7 +120,10 @@ impl Simulation {
         // a circle, over a face whose edges are straight).
         if self.support[i] != NO_FACE
             || self.tc <= 0.0
-            || matches!(self.surfaces[EventKind::SideWall as usize], Surface::Constant { c, .. } if c >= 1.0)
+            || matches!(
+                self.surfaces.laws.of(LawId::SIDE_WALL),
+                RestitutionLaw::Constant { c, .. } if *c >= 1.0
+            )
         {
             return false;
         }
@@ -164,89 +138,152 @@ impl Simulation {
 
     /// A sphere at the wall just knocked off its slide: if its velocity points into the
     /// wall, the wall's impulse follows at once (eq 1); if it barely leaves, the wall
-    /// captures it again without an impulse (reported as a grazing side-wall event).
+    /// captures it again without an impulse (reported as a grazing side-wall event). The
+    /// caller re-predicts it.
     pub(super) fn wall_contact<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
-        let n = Self::wall_normal(self.p[i].r);
+        let contact = self.surfaces.contact(SurfaceId::SideWall, self.p[i].r, t, self.half_sigma);
+        let n = contact.normal;
         let v = self.p[i].v;
-        if dot(v, n) > 0.0 {
-            self.side_wall_impulse(i, t, sink);
+        let vn = dot(v, n);
+        if vn > 0.0 {
+            self.impulse(i, t, &contact, v, vn, false, sink);
         } else if self.capturable(v, n, i) {
-            let vn = dot(v, n);
             self.p[i].v = [v[0] - vn * n[0], v[1] - vn * n[1], v[2]];
             self.set_sliding(i, true);
             self.counters.captures += 1;
-            self.grazed(EventKind::SideWall, t, i, None, v, [0.0; 3], 0.0, false, sink);
+            self.grazed(EventKind::SideWall, t, i, None, v, [0.0; 3], 0.0, None, false, sink);
         }
     }
 
-    /// Eq (1) on sphere i (already at the wall, at time t), then the capture test.
-    pub(super) fn side_wall_impulse<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, sink: &mut S) {
-        let v0 = self.p[i].v;
-        let n = Self::wall_normal(self.p[i].r);
-        let vn = dot(v0, n);
-        let regularised = self.regularise(t, i, None);
-        let (c, ct) = self.coefficients(EventKind::SideWall, vn, regularised);
-        let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.resting[i] && self.sloped(i) {
-            v = self.support_reaction(i, v);
-        }
-        if self.capturable(v, n, i) {
-            let vr = dot(v, n);
-            v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
-            self.set_sliding(i, true);
-            self.counters.captures += 1;
-        }
-        self.p[i].v = v;
-        self.finish(
-            EventKind::SideWall,
-            regularised,
-            c,
-            t,
-            i,
-            None,
-            v0,
-            [0.0; 3],
-            [0.0; 3],
-            0.0,
-            false,
-            sink,
-        );
-    }
-
-    /// Eqs (1)–(3) with tangential restitution for a static or vertically moving wall.
-    pub(super) fn collide_wall<S: EventSink + ?Sized>(
+    /// The one collision path of a sphere with a surface (any of [`SurfaceId`]'s: the side
+    /// wall, the cover, the sonotrode, a part's or a mesh chamber's face, edge or vertex),
+    /// at its predicted contact at t: the contact from [`crate::surfaces::Surfaces::contact`], then an
+    /// impulse ([`Simulation::impulse`]) if the sphere approaches the surface, or a grazing
+    /// touch ([`Simulation::touch`]) if it does not.
+    pub(super) fn collide_surface<S: EventSink + ?Sized>(
         &mut self,
         i: usize,
         t: f64,
-        kind: EventKind,
+        surface: SurfaceId,
         sink: &mut S,
     ) {
         self.advance(i, t);
         let v0 = self.p[i].v;
-        let r = self.p[i].r;
-        let sigma = 2.0 * self.half_sigma;
-        // Outward unit normal of the wall at the contact, and the wall's velocity along it.
-        let (n, wall_v, gap) = match (kind, self.walls) {
-            (EventKind::SideWall, Walls::Chamber { rw2, .. }) => {
-                let rho = (r[0] * r[0] + r[1] * r[1]).sqrt();
-                ([r[0] / rho, r[1] / rho, 0.0], 0.0, rw2.sqrt() - rho)
+        let contact = self.surfaces.contact(surface, self.p[i].r, t, self.half_sigma);
+        self.note_overlap(-contact.gap / (2.0 * self.half_sigma));
+        // Normal approach speed relative to the surface, > 0 when approaching.
+        let vn = dot(v0, contact.normal) - contact.normal_speed;
+        if vn > 0.0 {
+            self.impulse(i, t, &contact, v0, vn, true, sink);
+        } else {
+            self.touch(i, t, &contact, v0, vn, sink);
+        }
+    }
+
+    /// An impact of sphere i (velocity v0, approaching at v_n > 0) on a surface: the
+    /// collision law ([`wall_rule`], eqs (1)–(3)) with the surface's restitution law, or
+    /// elastic under the TC model; the support's reaction on a held sphere; the surface's
+    /// capture ([`Capture`]); then the report, and the re-prediction if `predict`.
+    ///
+    /// Below the creep speed an impact on an edge or a vertex is elastic, as the TC model
+    /// makes those that follow within t_c: a sphere rolling over an edge would otherwise
+    /// settle onto it in ever faster hops. A triangle knocks a sphere off its slide on the
+    /// side wall, which then meets the wall again at once if the impulse pushed it there
+    /// ([`Simulation::wall_contact`]).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn impulse<S: EventSink + ?Sized>(
+        &mut self,
+        i: usize,
+        t: f64,
+        contact: &Contact,
+        v0: [f64; 3],
+        vn: f64,
+        predict: bool,
+        sink: &mut S,
+    ) {
+        let creeping = contact.edge && self.tc > 0.0 && vn < self.creep_speed();
+        let regularised = creeping || self.regularise(t, i, None);
+        let law = self.surfaces.laws.of(contact.law);
+        // The surface's own law decides whether a face can hold: a perfectly elastic face
+        // never collapses a sphere's hops, however the TC model treats this one.
+        let normal = law.normal(vn);
+        let (c, ct) = if regularised { (1.0, 1.0) } else { (normal, law.tangential()) };
+        let n = contact.normal;
+        let mut v = wall_rule(v0, n, vn, c, ct);
+        let was_resting = self.resting[i];
+        if was_resting {
+            v = self.support_reaction(i, v);
+        }
+        match contact.capture {
+            Capture::Never => {}
+            Capture::Slide => {
+                if self.capturable(v, n, i) {
+                    let vr = dot(v, n);
+                    v = [v[0] - vr * n[0], v[1] - vr * n[1], v[2]];
+                    self.set_sliding(i, true);
+                    self.counters.captures += 1;
+                }
             }
-            (EventKind::Cover, Walls::Chamber { cover_z, .. }) => ([0.0, 0.0, 1.0], 0.0, cover_z - r[2]),
-            (EventKind::Sonotrode, _) => {
-                let (s, vs) = self.plate.motion(t);
-                ([0.0, 0.0, -1.0], -vs, r[2] - self.half_sigma - s)
+            Capture::Floor => {
+                if self.floor_captures(v[2]) {
+                    // Held: on the floor exactly (the replay places it there too), v_z = 0.
+                    v[2] = 0.0;
+                    self.p[i].r[2] = self.half_sigma;
+                    self.set_resting(i, true);
+                    self.counters.captures += 1;
+                }
             }
-            _ => unreachable!("wall events only arise in the chamber"),
+            Capture::Face { face, normal: m } => {
+                if !was_resting && !self.sliding[i] && self.face_captures(dot(v, m), normal, m[2]) {
+                    v = self.hold_on_face(i, face, contact.point, m, v);
+                }
+            }
+        }
+        self.p[i].v = v;
+        let e = Impact {
+            kind: contact.kind,
+            t,
+            i,
+            j: None,
+            regularised,
+            grazing: false,
+            c,
+            vi0: v0,
+            vj0: [0.0; 3],
+            delta_v: [0.0; 3],
+            wall_velocity: contact.velocity[2],
+            part: contact.triangle.map(|(part, triangle)| (part, triangle, n)),
         };
-        self.note_overlap(-gap / sigma);
-        // Normal approach speed relative to the wall, > 0 when approaching.
-        let vn = dot(v0, n) - wall_v;
-        if vn <= 0.0 {
-            if kind == EventKind::SideWall && self.rw > 0.0 {
-                // At the curved wall and moving along it (to round-off): a straight flight
-                // would cross it at once, and an impulse along n changes nothing, however
-                // elastic the wall. The sphere slides on it, which is that flight's limit (a
-                // held sphere leaves its face for it; the floor may go on holding it).
+        self.book_on_surface(e, contact, predict, sink);
+    }
+
+    /// A predicted contact of sphere i with a surface at which it does not approach it
+    /// (v_n ≤ 0, to round-off): no impulse, but the limit of a collapse where one would
+    /// otherwise never resolve.
+    /// - At the curved side wall and moving along it: a straight flight would cross it at
+    ///   once, and an impulse along n̂ changes nothing, however elastic the wall. The sphere
+    ///   slides on it, which is that flight's limit (a held sphere leaves its face for it;
+    ///   the floor may go on holding it).
+    /// - On a face that holds spheres, gravity pressing it in: the limit of its hops, held
+    ///   there whatever the face's restitution.
+    /// - On an edge or a vertex (or a face that holds nothing), gravity pressing it in: a
+    ///   sphere rolling over an edge. It leaves at the creep speed (see
+    ///   [`Simulation::creep_speed`]), below which such contacts are elastic, and hops off the
+    ///   edge (a convex edge throws elastic hops outwards).
+    ///
+    /// Otherwise a grazing event, which reports the advanced lazy state.
+    fn touch<S: EventSink + ?Sized>(
+        &mut self,
+        i: usize,
+        t: f64,
+        contact: &Contact,
+        v0: [f64; 3],
+        vn: f64,
+        sink: &mut S,
+    ) {
+        let n = contact.normal;
+        match contact.capture {
+            Capture::Slide if self.rw > 0.0 => {
                 if self.support[i] != NO_FACE {
                     self.set_resting(i, false);
                 }
@@ -254,79 +291,15 @@ impl Simulation {
                 self.set_sliding(i, true);
                 self.counters.captures += 1;
             }
-            let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
-            self.grazed(kind, t, i, None, v0, [0.0; 3], plate_v, true, sink);
-            return;
-        }
-        if kind == EventKind::SideWall {
-            self.side_wall_impulse(i, t, sink);
-            self.predict(i);
-            return;
-        }
-        let regularised = self.regularise(t, i, None);
-        let (c, ct) = self.coefficients(kind, vn, regularised);
-        // A sliding sphere stays on the side wall: these impulses change v_z and scale its
-        // tangential velocity only.
-        let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.resting[i] && self.sloped(i) {
-            v = self.support_reaction(i, v);
-        }
-        if kind == EventKind::Sonotrode && self.floor_captures(v[2]) {
-            // Held: on the floor exactly (the replay places it there too), v_z = 0.
-            v[2] = 0.0;
-            self.p[i].r[2] = self.half_sigma;
-            self.set_resting(i, true);
-            self.counters.captures += 1;
-        }
-        self.p[i].v = v;
-        let plate_v = if kind == EventKind::Sonotrode { -wall_v } else { 0.0 };
-        self.finish(kind, regularised, c, t, i, None, v0, [0.0; 3], [0.0; 3], plate_v, true, sink);
-    }
-
-    /// A contact with a static triangle's feature f, a part's or the chamber's: the wall
-    /// rule (eq (1), with c_T) along the normal from the centre to the closest point of the
-    /// feature's triangle, with the surface's restitution law (the part's own, or for the
-    /// chamber's triangles the side wall's or the cover's). A sphere sliding on the side
-    /// wall is knocked off it, and meets the wall again at once if the impulse pushed it
-    /// there.
-    pub(super) fn collide_part<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, f: u32, sink: &mut S) {
-        self.advance(i, t);
-        let v0 = self.p[i].v;
-        let r = self.p[i].r;
-        let q = self.features.closest_point(f, r);
-        let d = sub(q, r);
-        let dist = dot(d, d).sqrt();
-        let sigma = 2.0 * self.half_sigma;
-        self.note_overlap((self.half_sigma - dist) / sigma);
-        let n = d.map(|x| x / dist);
-        let (kind, part, triangle) = self.features.owner(f);
-        let vn = dot(v0, n);
-        let contact = Some((part, triangle, n));
-        if !(vn > 0.0) {
-            self.counters.grazing += 1;
-            // Touching a face that holds spheres with no normal speed, gravity pressing it
-            // in: the limit of its hops, held there whatever the face's restitution (a
-            // contact that would otherwise never resolve).
-            if let Some(m) = self
-                .features
-                .hold_normal(f)
-                .filter(|_| self.faces_hold && !self.resting[i] && !self.sliding[i])
-            {
-                self.p[i].v = self.hold_on_face(i, f, q, m, v0);
-            } else if self.tc > 0.0 && !self.resting[i] && -self.g * n[2] > 0.0 {
-                // Touching an edge or a vertex (or a face that holds nothing) with no normal
-                // speed while gravity presses it in: a sphere rolling over an edge, a
-                // contact that would otherwise never resolve. It leaves at the creep speed
-                // (see `Simulation::creep_speed`), below which such contacts are elastic, and
-                // hops off the edge (a convex edge throws elastic hops outwards).
-                self.counters.grazing -= 1;
+            Capture::Face { face, normal: m } if self.faces_hold && !self.resting[i] && !self.sliding[i] => {
+                self.p[i].v = self.hold_on_face(i, face, contact.point, m, v0);
+            }
+            _ if contact.triangle.is_some() && self.tc > 0.0 && !self.resting[i] && -self.g * n[2] > 0.0 => {
                 let push = self.creep_speed();
                 self.p[i].v =
                     [v0[0] - (vn + push) * n[0], v0[1] - (vn + push) * n[1], v0[2] - (vn + push) * n[2]];
-                let was_sliding = self.sliding[i];
-                self.set_sliding(i, false);
                 let e = Impact {
-                    kind,
+                    kind: contact.kind,
                     t,
                     i,
                     j: None,
@@ -337,77 +310,38 @@ impl Simulation {
                     vj0: [0.0; 3],
                     delta_v: [0.0; 3],
                     wall_velocity: 0.0,
-                    part: contact,
+                    part: contact.triangle.map(|(part, triangle)| (part, triangle, n)),
                 };
-                self.book(e, !was_sliding, sink);
-                if was_sliding {
-                    self.wall_contact(i, t, sink);
-                    self.predict(i);
-                }
+                self.book_on_surface(e, contact, true, sink);
                 return;
             }
-            let e = Impact {
-                kind,
-                t,
-                i,
-                j: None,
-                regularised: false,
-                grazing: true,
-                c: 1.0,
-                vi0: v0,
-                vj0: [0.0; 3],
-                delta_v: [0.0; 3],
-                wall_velocity: 0.0,
-                part: contact,
-            };
-            self.emit(e, true, sink);
-            return;
+            _ => {}
         }
-        // Below the creep speed an impact on an edge or a vertex is elastic, as the TC model
-        // makes those that follow within t_c: a sphere rolling over an edge would otherwise
-        // settle onto it in ever faster hops.
-        let creeping = self.tc > 0.0 && !self.features.is_face(f) && vn < self.creep_speed();
-        let regularised = creeping || self.regularise(t, i, None);
-        let surface = if kind == EventKind::Part {
-            &self.part_surfaces[part as usize]
-        } else {
-            &self.surfaces[kind as usize]
-        };
-        // The face's own law decides whether it can hold: a perfectly elastic face never
-        // collapses a sphere's hops, however the TC model treats this one.
-        let law = surface.normal(vn);
-        let (c, ct) = if regularised { (1.0, 1.0) } else { (law, surface.tangential()) };
-        let mut v = wall_rule(v0, n, vn, c, ct);
-        if self.resting[i] {
-            v = self.support_reaction(i, v);
-        } else if let Some(m) = self
-            .features
-            .hold_normal(f)
-            .filter(|m| !self.sliding[i] && self.face_captures(dot(v, *m), law, m[2]))
-        {
-            v = self.hold_on_face(i, f, q, m, v);
+        let part = contact.triangle.map(|(part, triangle)| (part, triangle, n));
+        self.grazed(contact.kind, t, i, None, v0, [0.0; 3], contact.velocity[2], part, true, sink);
+    }
+
+    /// [`Simulation::book`] for an impact on a surface, after which a sphere that the
+    /// surface knocked off its slide on the side wall meets the wall at once.
+    fn book_on_surface<S: EventSink + ?Sized>(
+        &mut self,
+        e: Impact,
+        contact: &Contact,
+        predict: bool,
+        sink: &mut S,
+    ) {
+        let i = e.i;
+        let t = e.t;
+        let knocked_off = self.sliding[i] && !contact.keeps_slide;
+        if knocked_off {
+            self.set_sliding(i, false);
         }
-        self.p[i].v = v;
-        let was_sliding = self.sliding[i];
-        self.set_sliding(i, false);
-        let e = Impact {
-            kind,
-            t,
-            i,
-            j: None,
-            regularised,
-            grazing: false,
-            c,
-            vi0: v0,
-            vj0: [0.0; 3],
-            delta_v: [0.0; 3],
-            wall_velocity: 0.0,
-            part: contact,
-        };
-        self.book(e, !was_sliding, sink);
-        if was_sliding {
+        self.book(e, predict && !knocked_off, sink);
+        if knocked_off {
             self.wall_contact(i, t, sink);
-            self.predict(i);
+            if predict {
+                self.predict(i);
+            }
         }
     }
 
@@ -424,6 +358,7 @@ impl Simulation {
         vi0: [f64; 3],
         vj0: [f64; 3],
         wall_velocity: f64,
+        part: Option<(u32, u32, [f64; 3])>,
         predict: bool,
         sink: &mut S,
     ) {
@@ -440,7 +375,7 @@ impl Simulation {
             vj0,
             delta_v: [0.0; 3],
             wall_velocity,
-            part: None,
+            part,
         };
         self.emit(event, predict, sink);
     }

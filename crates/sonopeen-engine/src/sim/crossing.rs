@@ -178,7 +178,7 @@ impl Simulation {
             self.scan_stencil(i, &mut best, t_cross, true);
         }
         // The parts' features listed in the cell just entered, up to its exit.
-        if !self.features.is_empty() {
+        if !self.surfaces.features.is_empty() {
             self.part_time(i, &mut best, t_cross);
         }
         self.commit(i, best, t_cross, face);

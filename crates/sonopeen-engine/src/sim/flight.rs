@@ -29,7 +29,7 @@ impl Simulation {
     #[inline(always)]
     pub(super) fn held_normal(&self, i: usize) -> Option<[f64; 3]> {
         let f = self.held_on[i];
-        if f == NO_FACE { None } else { self.features.hold_normal(f) }
+        if f == NO_FACE { None } else { self.surfaces.features.hold_normal(f) }
     }
 
     /// Whether sphere i is held on a face that slopes (it then accelerates in its plane).

@@ -3,6 +3,7 @@
 //! a face.
 
 use super::*;
+use crate::surfaces::SurfaceId;
 
 /// Sets sphere i's flag to `on`, keeping the count of spheres whose flag is set.
 #[inline]
@@ -102,7 +103,7 @@ impl Simulation {
     /// flies it under gravity again.
     pub(super) fn leave_face<S: EventSink + ?Sized>(&mut self, i: usize, t: f64, k: u32, sink: &mut S) {
         let f = self.support[i];
-        if let Some(next) = self.features.continues(f, k, 2.0 * self.half_sigma) {
+        if let Some(next) = self.surfaces.features.continues(f, k, 2.0 * self.half_sigma) {
             // Its lazy state is untouched: the flight does not change, only the face whose
             // edges end it.
             self.support[i] = next;
@@ -112,27 +113,10 @@ impl Simulation {
         }
         self.advance(i, t);
         self.set_resting(i, false);
-        let r = self.p[i].r;
-        let d = sub(self.features.closest_point(f, r), r);
-        let n = d.map(|x| x / dot(d, d).sqrt());
-        let (kind, part, triangle) = self.features.owner(f);
-        self.counters.grazing += 1;
+        let contact = self.surfaces.contact(SurfaceId::Feature(f), self.p[i].r, t, self.half_sigma);
         let v = self.p[i].v;
-        let e = Impact {
-            kind,
-            t,
-            i,
-            j: None,
-            regularised: false,
-            grazing: true,
-            c: 1.0,
-            vi0: v,
-            vj0: [0.0; 3],
-            delta_v: [0.0; 3],
-            wall_velocity: 0.0,
-            part: Some((part, triangle, n)),
-        };
-        self.emit(e, true, sink);
+        let part = contact.triangle.map(|(part, triangle)| (part, triangle, contact.normal));
+        self.grazed(contact.kind, t, i, None, v, [0.0; 3], 0.0, part, true, sink);
     }
 
     pub(super) fn set_sliding(&mut self, i: usize, sliding: bool) {

@@ -46,9 +46,11 @@
 //! this module holds with the run loop and the dispatch of an event (`process`).
 //! - `flight`: where a sphere is at any time, its acceleration and its holding face;
 //! - `predict`: a sphere's next event among its neighbours, filed in the calendar;
-//! - `walls`: times of impact on the walls, the sonotrode and the triangles of parts;
+//! - `walls`: times of impact on the surfaces ([`crate::surfaces`]): the walls, the
+//!   sonotrode and the triangles of parts and mesh chambers;
 //! - `crossing`: cell and shell crossings;
-//! - `collide`: the collision rules, the TC model, grazing, and the report to the sink;
+//! - `collide`: a pair's collision and the one collision path of an impact on any surface
+//!   (`collide_surface`), the TC model, grazing, and the report to the sink;
 //! - `holds`: sliding on the side wall, resting on the floor, held on faces;
 //! - `neighbours`: neighbour lists, renumbering, fetching ahead;
 //! - `partner`: a calendar slot's partner ([`Partner`]) and a prediction's best
@@ -56,7 +58,7 @@
 
 use crate::calendar::Calendar;
 use crate::cells::Grid;
-use crate::config::{Config, ConfigError, Domain, Surface};
+use crate::config::{Config, ConfigError, Domain, RestitutionLaw};
 use crate::event::{Collision, EventKind, EventSink, State};
 use crate::init;
 use crate::math::{dot, first_entry, flight, lazy_flight, remove_along, sub};
@@ -65,6 +67,7 @@ use crate::parts::{Features, NO_FACE};
 use crate::prefetch::prefetch;
 use crate::shells::Shells;
 use crate::sonotrode::{Plate, Vertical};
+use crate::surfaces::{Laws, SurfaceId, Surfaces, Walls};
 use serde::{Deserialize, Serialize};
 use sonopeen_geometry::Parabola;
 use sonopeen_geometry::sphere_cylinder::{self, Cylinder};
@@ -244,23 +247,6 @@ struct Slot {
     face: u8,
 }
 
-#[derive(Clone, Copy, Debug)]
-enum Walls {
-    /// The analytic cylinder of radius rw + σ/2, its cover at height cover_z + σ/2, above
-    /// the sonotrode.
-    Chamber {
-        rw2: f64,
-        cover_z: f64,
-    },
-    /// Only the sonotrode: a prism's or mesh chamber's walls and cover are triangles, met
-    /// through the features like a part's.
-    Floor,
-    Box {
-        side: f64,
-        inv_side: f64,
-    },
-}
-
 /// What [`Simulation::emit`] reports, besides the spheres' states after the event.
 struct Impact {
     kind: EventKind,
@@ -320,14 +306,9 @@ pub struct Simulation {
     half_sigma: f64,
     g: f64,
     tc: f64,
-    walls: Walls,
-    plate: Plate,
-    /// Surfaces in [`EventKind`] order.
-    surfaces: [Surface; 4],
-    /// The parts' faces, edges and vertices, listed per cell.
-    features: Features,
-    /// Each part's restitution law.
-    part_surfaces: Vec<Surface>,
+    /// Every surface a sphere can hit: the walls, the sonotrode, the triangles' features,
+    /// and the restitution table.
+    surfaces: Surfaces,
     p: Vec<Sphere>,
     /// Whether each sphere slides on the side wall.
     sliding: Vec<bool>,
@@ -427,12 +408,12 @@ impl Simulation {
         Simulation::build_with(config, time, states, true)
     }
 
-    /// [`Simulation::build`], with neighbour lists in the dense box only if `listed`.
-    fn build_with(config: &Config, time: f64, states: &[LazyState], listed: bool) -> Simulation {
+    /// The analytic walls of the domain and the neighbour grid that covers where the centres
+    /// can go (cells of the shells' reach in the listed dense box).
+    fn walls_and_grid(config: &Config, n: usize, listed: bool) -> (Walls, Grid) {
         let sigma = config.shot.diameter_m;
-        let n = states.len();
         let rw = config.domain.centre_radius(sigma);
-        let (walls, grid) = match config.domain {
+        match config.domain {
             Domain::Chamber { height_m, .. } => {
                 let z_lo = 0.5 * sigma - config.sonotrode.amplitude_m;
                 let z_hi = height_m - 0.5 * sigma;
@@ -488,7 +469,15 @@ impl Simulation {
                     Grid::new([0.0; 3], [side; 3], [width; 3], true, n),
                 )
             }
-        };
+        }
+    }
+
+    /// [`Simulation::build`], with neighbour lists in the dense box only if `listed`.
+    fn build_with(config: &Config, time: f64, states: &[LazyState], listed: bool) -> Simulation {
+        let sigma = config.shot.diameter_m;
+        let n = states.len();
+        let rw = config.domain.centre_radius(sigma);
+        let (walls, grid) = Simulation::walls_and_grid(config, n, listed);
         let r = &config.restitution;
         // The floor holds spheres when the sonotrode stands still, collisions within t_c are
         // made elastic, and the floor is not perfectly elastic (nothing then collapses).
@@ -496,7 +485,7 @@ impl Simulation {
             && config.sonotrode.amplitude_m == 0.0
             && config.collapse.tc_s > 0.0
             && config.gravity.g_m_s2 > 0.0
-            && !matches!(r.sonotrode, Surface::Constant { c, .. } if c >= 1.0);
+            && !matches!(r.sonotrode, RestitutionLaw::Constant { c, .. } if c >= 1.0);
         // Static faces hold spheres under the same conditions, whatever the plate does (their
         // own law decides whether they are elastic: see `Simulation::face_captures`).
         let faces_hold =
@@ -507,11 +496,12 @@ impl Simulation {
             half_sigma: 0.5 * sigma,
             g: config.gravity.g_m_s2,
             tc: config.collapse.tc_s,
-            walls,
-            plate: Plate::new(&config.sonotrode),
-            surfaces: [r.pair, r.side_wall, r.cover, r.sonotrode],
-            features: Features::default(),
-            part_surfaces: config.parts.iter().map(|p| p.restitution).collect(),
+            surfaces: Surfaces {
+                walls,
+                plate: Plate::new(&config.sonotrode),
+                features: Features::default(),
+                laws: Laws::new(config),
+            },
             p: Vec::with_capacity(n),
             sliding: states.iter().map(|s| s.sliding && rw > 0.0).collect(),
             n_sliding: states.iter().filter(|s| s.sliding && rw > 0.0).count(),
@@ -559,44 +549,10 @@ impl Simulation {
         let cavity = config.domain.cavity();
         if !config.parts.is_empty() || cavity.is_some() {
             let cover_replaced = config.parts.iter().any(|p| p.closes_top);
-            sim.features =
+            sim.surfaces.features =
                 Features::new(&config.parts, cavity.as_ref(), cover_replaced, &sim.grid, sim.half_sigma);
         }
-        for (i, s) in states.iter().enumerate() {
-            // The cell of where the sphere is now, not of its (older) time stamp.
-            let slide = (s.sliding && rw > 0.0).then_some(rw);
-            // A held sphere rests on the floor at z = σ/2 (its keyframe names no face), or on
-            // the face it was captured on, moving in its plane; now perhaps over a coplanar
-            // neighbour of it.
-            let captured = s
-                .support
-                .filter(|_| s.resting && faces_hold)
-                .and_then(|[part, tri]| sim.features.face_of(part, tri));
-            let held = s.resting && (captured.is_some() || (floor_holds && s.r[2] == sim.half_sigma));
-            let acc = match captured.and_then(|f| sim.features.hold_normal(f)) {
-                Some(m) => crate::parts::hold_acceleration(m, sim.g),
-                None if held => [0.0; 3],
-                None => [0.0, 0.0, -sim.g],
-            };
-            let (r_now, _) = if slide.is_some() {
-                flight(s.r, s.v, -acc[2], time - s.t, slide)
-            } else {
-                Parabola { r: s.r, v: s.v, a: acc }.at(time - s.t)
-            };
-            let c = sim.grid.coords_of(r_now);
-            let cell = sim.grid.index(c).expect("coords_of clamps into the grid") as u32;
-            sim.set_resting(i, held);
-            if let Some(f) = captured {
-                let m = sim.features.hold_normal(f).expect("a captured face holds");
-                sim.held_on[i] = f;
-                sim.support[i] =
-                    sim.features.support_under(r_now, m, cell as usize, sim.half_sigma).unwrap_or(f);
-            }
-            sim.grid.insert(cell as usize, i as u32);
-            sim.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
-            sim.ucell.push(c);
-            sim.last.push(s.last_collision);
-        }
+        sim.place(states, time);
         sim.renumber();
         if sim.shells.is_some() {
             sim.make_shells();
@@ -608,6 +564,50 @@ impl Simulation {
             sim.predict(i);
         }
         sim
+    }
+
+    /// Files the spheres of lazy states saved at `time` in the grid, with their holds: a
+    /// held sphere rests on the floor at z = σ/2 (its keyframe names no face), or on the face
+    /// it was captured on, moving in its plane (now perhaps over a coplanar neighbour of it).
+    fn place(&mut self, states: &[LazyState], time: f64) {
+        for (i, s) in states.iter().enumerate() {
+            // The cell of where the sphere is now, not of its (older) time stamp.
+            let slide = (s.sliding && self.rw > 0.0).then_some(self.rw);
+            // A held sphere rests on the floor at z = σ/2 (its keyframe names no face), or on
+            // the face it was captured on, moving in its plane; now perhaps over a coplanar
+            // neighbour of it.
+            let captured = s
+                .support
+                .filter(|_| s.resting && self.faces_hold)
+                .and_then(|[part, tri]| self.surfaces.features.face_of(part, tri));
+            let held = s.resting && (captured.is_some() || (self.floor_holds && s.r[2] == self.half_sigma));
+            let acc = match captured.and_then(|f| self.surfaces.features.hold_normal(f)) {
+                Some(m) => crate::parts::hold_acceleration(m, self.g),
+                None if held => [0.0; 3],
+                None => [0.0, 0.0, -self.g],
+            };
+            let (r_now, _) = if slide.is_some() {
+                flight(s.r, s.v, -acc[2], time - s.t, slide)
+            } else {
+                Parabola { r: s.r, v: s.v, a: acc }.at(time - s.t)
+            };
+            let c = self.grid.coords_of(r_now);
+            let cell = self.grid.index(c).expect("coords_of clamps into the grid") as u32;
+            self.set_resting(i, held);
+            if let Some(f) = captured {
+                let m = self.surfaces.features.hold_normal(f).expect("a captured face holds");
+                self.held_on[i] = f;
+                self.support[i] = self
+                    .surfaces
+                    .features
+                    .support_under(r_now, m, cell as usize, self.half_sigma)
+                    .unwrap_or(f);
+            }
+            self.grid.insert(cell as usize, i as u32);
+            self.p.push(Sphere { r: s.r, v: s.v, t: s.t, count: 0, cell });
+            self.ucell.push(c);
+            self.last.push(s.last_collision);
+        }
     }
 
     /// Whether pairs are predicted from neighbour lists ([`crate::shells`], the dense
@@ -649,7 +649,7 @@ impl Simulation {
 
     /// Side of the periodic box, if this is one.
     pub fn box_side(&self) -> Option<f64> {
-        match self.walls {
+        match self.surfaces.walls {
             Walls::Box { side, .. } => Some(side),
             Walls::Chamber { .. } | Walls::Floor => None,
         }
@@ -710,7 +710,7 @@ impl Simulation {
             .map(|&s| {
                 let (i, p) = (s as usize, &self.p[s as usize]);
                 let support = (self.held_on[i] != NO_FACE).then(|| {
-                    let (_, part, triangle) = self.features.owner(self.held_on[i]);
+                    let (_, part, triangle) = self.surfaces.features.owner(self.held_on[i]);
                     [part, triangle]
                 });
                 LazyState {
@@ -747,18 +747,18 @@ impl Simulation {
         let mut worst: f64 = 0.0;
         for i in 0..self.p.len() {
             let si = self.state_of(i, t);
-            if let Walls::Chamber { rw2, cover_z } = self.walls {
+            if let Walls::Chamber { rw2, cover_z } = self.surfaces.walls {
                 let rho = (si.r[0] * si.r[0] + si.r[1] * si.r[1]).sqrt();
                 worst = worst.max((rho - rw2.sqrt()) / sigma);
                 worst = worst.max((si.r[2] - cover_z) / sigma);
             }
-            if !matches!(self.walls, Walls::Box { .. }) {
-                let (s, _) = self.plate.motion(t);
+            if !matches!(self.surfaces.walls, Walls::Box { .. }) {
+                let (s, _) = self.surfaces.plate.motion(t);
                 worst = worst.max((s + self.half_sigma - si.r[2]) / sigma);
             }
-            if !self.features.is_empty() {
+            if !self.surfaces.features.is_empty() {
                 let cell = self.grid.index(self.ucell[i]).expect("a sphere's cell is in the grid");
-                if let Some((dist, _, _)) = self.features.nearest_face(si.r, cell) {
+                if let Some((dist, _, _)) = self.surfaces.features.nearest_face(si.r, cell) {
                     worst = worst.max((self.half_sigma - dist) / sigma);
                 }
             }
@@ -871,7 +871,7 @@ impl Simulation {
     /// |d / L| < 2⁵¹) instead of calling libm's `round`.
     #[inline(always)]
     fn min_image(&self, d: &mut [f64; 3]) {
-        if let Walls::Box { side, inv_side } = self.walls {
+        if let Walls::Box { side, inv_side } = self.surfaces.walls {
             for x in d.iter_mut() {
                 *x = crate::pairs::min_image(*x, side, inv_side);
             }
@@ -885,10 +885,10 @@ impl Simulation {
             return;
         }
         match s.partner {
-            Partner::SIDE_WALL => self.collide_wall(i, t, EventKind::SideWall, sink),
-            Partner::COVER => self.collide_wall(i, t, EventKind::Cover, sink),
-            Partner::SONOTRODE => self.collide_wall(i, t, EventKind::Sonotrode, sink),
-            Partner::FEATURE => self.collide_part(i, t, s.partner_count, sink),
+            Partner::SIDE_WALL => self.collide_surface(i, t, SurfaceId::SideWall, sink),
+            Partner::COVER => self.collide_surface(i, t, SurfaceId::Cover, sink),
+            Partner::SONOTRODE => self.collide_surface(i, t, SurfaceId::Sonotrode, sink),
+            Partner::FEATURE => self.collide_surface(i, t, SurfaceId::Feature(s.partner_count), sink),
             Partner::SUPPORT_EXIT => self.leave_face(i, t, s.partner_count, sink),
             Partner::NOTHING => unreachable!("an entry with no partner has an infinite time"),
             Partner::RECHECK => {

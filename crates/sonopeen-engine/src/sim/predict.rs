@@ -10,7 +10,7 @@ impl Simulation {
     #[inline(always)]
     pub(super) fn probe(&self, i: usize, g: f64) -> Probe {
         let p = &self.p[i];
-        let (side, inv_side) = match self.walls {
+        let (side, inv_side) = match self.surfaces.walls {
             Walls::Box { side, inv_side } => (side, inv_side),
             Walls::Chamber { .. } | Walls::Floor => (0.0, 0.0),
         };
@@ -304,7 +304,7 @@ impl Simulation {
     /// a polynomial solved from the lazy states alone, and every wall too.
     #[inline(always)]
     pub(super) fn plain(&self) -> bool {
-        self.n_sliding == 0 && self.n_resting == 0 && self.features.is_empty()
+        self.n_sliding == 0 && self.n_resting == 0 && self.surfaces.features.is_empty()
     }
 
     /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
@@ -329,7 +329,7 @@ impl Simulation {
         let mut best = if defer_plate { self.cylinder_walls(i) } else { self.wall_time(i) };
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);
-        if !self.features.is_empty() {
+        if !self.surfaces.features.is_empty() {
             self.part_time(i, &mut best, t_cross);
         }
         if defer_plate {

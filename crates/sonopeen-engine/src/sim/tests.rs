@@ -5,7 +5,7 @@ use super::*;
 use crate::config::*;
 
 fn chamber(n: u32, side_wall: f64, amplitude_m: f64) -> Config {
-    let steel = Surface::Constant { c: 0.91, tangential: 5.0 / 7.0 };
+    let steel = RestitutionLaw::Constant { c: 0.91, tangential: 5.0 / 7.0 };
     Config {
         domain: Domain::Chamber { radius_m: 0.02, height_m: 0.03 },
         shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0 },
@@ -13,7 +13,7 @@ fn chamber(n: u32, side_wall: f64, amplitude_m: f64) -> Config {
         sonotrode: Sonotrode { amplitude_m, ..Sonotrode::default() },
         restitution: Restitution {
             pair: steel,
-            side_wall: Surface::Constant { c: side_wall, tangential: 5.0 / 7.0 },
+            side_wall: RestitutionLaw::Constant { c: side_wall, tangential: 5.0 / 7.0 },
             cover: steel,
             sonotrode: steel,
         },
@@ -31,10 +31,10 @@ fn elastic_box(n: u32, phi: f64) -> Config {
     c.domain = Domain::PeriodicBox { packing_fraction: phi };
     c.gravity = Gravity { g_m_s2: 0.0 };
     c.restitution = Restitution {
-        pair: Surface::ELASTIC,
-        side_wall: Surface::ELASTIC,
-        cover: Surface::ELASTIC,
-        sonotrode: Surface::ELASTIC,
+        pair: RestitutionLaw::ELASTIC,
+        side_wall: RestitutionLaw::ELASTIC,
+        cover: RestitutionLaw::ELASTIC,
+        sonotrode: RestitutionLaw::ELASTIC,
     };
     c.collapse = Collapse { tc_s: 0.0 };
     c
@@ -121,10 +121,10 @@ fn renumbering_changes_no_event() {
     boxed.domain = Domain::PeriodicBox { packing_fraction: 0.45 };
     boxed.gravity = Gravity { g_m_s2: 0.0 };
     boxed.restitution = Restitution {
-        pair: Surface::ELASTIC,
-        side_wall: Surface::ELASTIC,
-        cover: Surface::ELASTIC,
-        sonotrode: Surface::ELASTIC,
+        pair: RestitutionLaw::ELASTIC,
+        side_wall: RestitutionLaw::ELASTIC,
+        cover: RestitutionLaw::ELASTIC,
+        sonotrode: RestitutionLaw::ELASTIC,
     };
     boxed.collapse = Collapse { tc_s: 0.0 };
     // The §3.1 chamber with the sonotrode still and an inelastic floor, which holds the
@@ -133,7 +133,7 @@ fn renumbering_changes_no_event() {
     // too: a limit of the floor's hold under tangential restitution, not of renumbering.)
     let mut held = chamber(200, 0.6, 0.0);
     held.domain = Domain::Chamber { radius_m: 0.035, height_m: 0.04 };
-    let frictionless = |c| Surface::Constant { c, tangential: 1.0 };
+    let frictionless = |c| RestitutionLaw::Constant { c, tangential: 1.0 };
     held.restitution = Restitution {
         pair: frictionless(0.91),
         side_wall: frictionless(0.6),

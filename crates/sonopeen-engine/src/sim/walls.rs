@@ -37,7 +37,7 @@ impl Simulation {
     pub(super) fn wall_time(&self, i: usize) -> Candidate {
         let p = &self.p[i];
         let mut best = (f64::INFINITY, Partner::NOTHING);
-        match self.walls {
+        match self.surfaces.walls {
             Walls::Box { .. } => return Candidate::new(best.0, best.1, 0),
             Walls::Floor => {}
             Walls::Chamber { rw2, cover_z } => best = self.cylinder_time(i, rw2, cover_z),
@@ -48,7 +48,7 @@ impl Simulation {
         if self.resting[i] {
             let f = self.support[i];
             if f != NO_FACE {
-                let (tau, edge) = self.features.exit_time(
+                let (tau, edge) = self.surfaces.features.exit_time(
                     f,
                     &Parabola { r: p.r, v: p.v, a: self.acc_of(i) },
                     2.0 * self.half_sigma,
@@ -60,7 +60,7 @@ impl Simulation {
             return Candidate::new(best.0, best.1, 0);
         }
         let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
-        let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
+        let plate = self.surfaces.plate.next_contact(&vert, self.half_sigma, p.t);
         if plate < best.0 {
             best = (plate, Partner::SONOTRODE);
         }
@@ -70,7 +70,7 @@ impl Simulation {
     /// [`Simulation::wall_time`] without the sonotrode, for a free sphere.
     #[inline]
     pub(super) fn cylinder_walls(&self, i: usize) -> Candidate {
-        match self.walls {
+        match self.surfaces.walls {
             Walls::Chamber { rw2, cover_z } => {
                 let (t, wall) = self.cylinder_time(i, rw2, cover_z);
                 Candidate::new(t, wall, 0)
@@ -83,15 +83,15 @@ impl Simulation {
     /// the cylinder's walls: it keeps a tie against those, and wins one against a sphere.
     #[inline]
     pub(super) fn plate_after(&self, i: usize, best: &mut Candidate) {
-        if matches!(self.walls, Walls::Box { .. }) {
+        if matches!(self.surfaces.walls, Walls::Box { .. }) {
             return;
         }
         let p = &self.p[i];
         let vert = Vertical { z: p.r[2], vz: p.v[2], t0: p.t, g: self.g };
-        if !self.plate.may_touch_by(&vert, self.half_sigma, p.t, best.t) {
+        if !self.surfaces.plate.may_touch_by(&vert, self.half_sigma, p.t, best.t) {
             return;
         }
-        let plate = self.plate.next_contact(&vert, self.half_sigma, p.t);
+        let plate = self.surfaces.plate.next_contact(&vert, self.half_sigma, p.t);
         let walls_first = matches!(best.partner, Partner::SIDE_WALL | Partner::COVER);
         if plate < best.t || (plate == best.t && plate.is_finite() && !walls_first) {
             *best = Candidate::new(plate, Partner::SONOTRODE, 0);
@@ -161,13 +161,13 @@ impl Simulation {
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
-        for &f in self.features.in_cell(p.cell as usize) {
-            if !self.features.near(f, lo, hi) {
+        for &f in self.surfaces.features.in_cell(p.cell as usize) {
+            if !self.surfaces.features.near(f, lo, hi) {
                 continue;
             }
             if let Some(m) = own
-                && (self.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
-                    || self.features.in_plane(
+                && (self.surfaces.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
+                    || self.surfaces.features.in_plane(
                         f,
                         self.held_on[i],
                         m,
@@ -177,7 +177,7 @@ impl Simulation {
                 continue;
             }
             if let Some((a, b, reach)) = chord
-                && !self.features.may_touch(f, a, b, reach)
+                && !self.surfaces.features.may_touch(f, a, b, reach)
             {
                 continue;
             }
@@ -185,7 +185,7 @@ impl Simulation {
             // room for the rounding of best − t, so that no contact earlier than best is
             // missed), which ends a quartic's search early without moving its roots.
             let limit = t_max.min((best.t - p.t) * (1.0 + 4.0 * f64::EPSILON));
-            let tau = self.features.time_of_impact(f, &flight, self.half_sigma, limit);
+            let tau = self.surfaces.features.time_of_impact(f, &flight, self.half_sigma, limit);
             if p.t + tau < best.t {
                 *best = Candidate::new(p.t + tau, Partner::FEATURE, f);
                 (lo, hi, chord) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
@@ -216,7 +216,7 @@ impl Simulation {
         for _ in 0..SLIDE_SEARCH_ITERATIONS {
             let (r, v) = self.at(i, tau);
             // The nearest face and the rate at which the distance to it changes.
-            let Some((dist, f, d)) = self.features.nearest_face(r, cell) else { return };
+            let Some((dist, f, d)) = self.surfaces.features.nearest_face(r, cell) else { return };
             let rate = dot(d, v) / dist;
             let gap = dist - self.half_sigma;
             if gap <= tol && rate < 0.0 {
