@@ -300,21 +300,26 @@ impl Simulation {
         self.batch = Some(batch);
     }
 
-    /// The plain case: nothing slides or is held, and there are no parts. Every pair is then
-    /// a polynomial solved from the lazy states alone, and every wall too.
+    /// Whether the sonotrode may come last in a prediction: nothing slides or is held.
+    /// Every other candidate (a pair, a wall, a part's feature) is then a polynomial root
+    /// solved from the lazy states alone, whatever the best found before it bounds.
     #[inline(always)]
-    pub(super) fn plain(&self) -> bool {
-        self.n_sliding == 0 && self.n_resting == 0 && self.surfaces.features.is_empty()
+    pub(super) fn plate_may_come_last(&self) -> bool {
+        self.n_sliding == 0 && self.n_resting == 0
     }
 
     /// Full prediction for sphere i: walls, the 27-cell stencil, and the cell exit.
     ///
-    /// In the plain chamber (nothing slides or is held, no parts) the sonotrode comes last:
-    /// the ramp walk of [`Plate::next_contact`] is skipped when the sphere cannot reach the
-    /// plate's band before the best event already found, most often a hit on the side wall
-    /// or the cover during the flight up. The plate then wins the ties it won when it came
-    /// first, so the prediction is the same. (Elsewhere the best so far bounds the windows of
-    /// the sliding and part searches, which must not change: the plate comes first there.)
+    /// While nothing slides or is held the sonotrode comes last: the ramp walk of
+    /// [`Plate::next_contact`] is skipped when the sphere cannot reach the plate's band
+    /// before the best event already found, most often a hit on the side wall or the cover
+    /// during the flight up. The plate then wins the ties it won when it came first, so the
+    /// prediction is the same. A part's search finds the same roots whatever its window: the
+    /// window only skips features that cannot be touched before the best so far, and a root
+    /// is never moved by where the search stops. (The searches near sliding spheres advance
+    /// conservatively up to the best so far, and may defer to a re-check on the way: while
+    /// any sphere slides or is held, the plate comes first.) Measured on `table1-n1000-pin`:
+    /// the walk had run on every prediction, 8 % of the run's instructions.
     pub(super) fn predict(&mut self, i: usize) {
         self.predict_unfiled(i);
         self.file(i);
@@ -325,7 +330,7 @@ impl Simulation {
         if self.shells.is_some() {
             return self.predict_listed(i);
         }
-        let defer_plate = self.plain();
+        let defer_plate = self.plate_may_come_last();
         let mut best = if defer_plate { self.cylinder_walls(i) } else { self.wall_time(i) };
         let (t_cross, face) = self.crossing_time(i);
         self.scan_stencil(i, &mut best, t_cross, false);

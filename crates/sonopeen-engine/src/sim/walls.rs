@@ -128,6 +128,11 @@ impl Simulation {
     /// a function of its lazy state alone); a sphere sliding on the side wall is advanced
     /// conservatively ([`Simulation::sliding_part_time`]).
     pub(super) fn part_time(&self, i: usize, best: &mut Candidate, t_cross: f64) {
+        // Most cells list no feature: nothing to do there, not even the window (its swept
+        // box and chord were 4 % of the instructions of `table1-n1000-pin`).
+        if self.surfaces.features.in_cell(self.p[i].cell as usize).is_empty() {
+            return;
+        }
         if self.sliding[i] {
             self.sliding_part_time(i, best, t_cross);
             return;
