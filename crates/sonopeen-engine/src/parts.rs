@@ -121,6 +121,9 @@ pub(crate) struct Features {
     /// `list[start[c]..start[c + 1]]` are the features cell c must test.
     start: Vec<u32>,
     list: Vec<u32>,
+    /// Each listed feature's grown box, beside the list: a search reads the boxes of its
+    /// cell in sequence, not from the features (200 bytes each, the box at their end).
+    boxes: Vec<[Vec3; 2]>,
 }
 
 impl Features {
@@ -278,12 +281,14 @@ impl Features {
                 fill[c] += 1;
             });
         }
+        let boxes = list.iter().map(|&f| [features[f as usize].lo, features[f as usize].hi]).collect();
         Features {
             features,
             parts: parts.iter().map(|p| p.placed.clone()).collect(),
             chamber: cavity.cloned(),
             start,
             list,
+            boxes,
         }
     }
 
@@ -299,11 +304,18 @@ impl Features {
         &self.list[self.start[cell] as usize..self.start[cell + 1] as usize]
     }
 
-    /// Whether feature f's grown box meets the box [lo, hi] that a centre sweeps.
+    /// [`Features::in_cell`], with each feature's grown box.
     #[inline(always)]
-    pub fn near(&self, f: u32, lo: Vec3, hi: Vec3) -> bool {
-        let f = &self.features[f as usize];
-        (0..3).all(|a| f.lo[a] <= hi[a] && lo[a] <= f.hi[a])
+    pub fn in_cell_with_boxes(&self, cell: usize) -> impl Iterator<Item = (u32, &[Vec3; 2])> {
+        let range = self.start[cell] as usize..self.start[cell + 1] as usize;
+        self.list[range.clone()].iter().copied().zip(&self.boxes[range])
+    }
+
+    /// Whether a grown box `[b_lo, b_hi]` ([`Features::in_cell_with_boxes`]) meets the box
+    /// [lo, hi] that a centre sweeps.
+    #[inline(always)]
+    pub fn box_near(b: &[Vec3; 2], lo: Vec3, hi: Vec3) -> bool {
+        (0..3).all(|a| b[0][a] <= hi[a] && lo[a] <= b[1][a])
     }
 
     /// Time since the flight's start at which a sphere of radius ρ first touches feature f,

@@ -166,8 +166,8 @@ impl Simulation {
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
-        for &f in self.surfaces.features.in_cell(p.cell as usize) {
-            if !self.surfaces.features.near(f, lo, hi) {
+        for (f, grown) in self.surfaces.features.in_cell_with_boxes(p.cell as usize) {
+            if !Features::box_near(grown, lo, hi) {
                 continue;
             }
             if let Some(m) = own
