@@ -19,6 +19,12 @@ flange.stl -- a flanged sample (a 34.98 mm disc with an 8 mm boss) that replaces
 tray.stl, ramp.stl -- a level tray with a rim and a tilted ramp, on which shot settles and is held
     (see tray_and_ramp() below).
 
+ring.stl -- a bearing's outer ring, the industrial test part of issue 34 (see ring() below): bore
+    30 mm, outside 45 mm in radius, 12 mm high, every edge rounded to 1.5 mm, and a raceway
+    groove of radius 4 mm and 6 mm wide round the middle of its bore. Its top face is z = 12 mm,
+    its bottom z = 0: hung from the cover of the large chamber (H = 40 mm) with
+    translate_m = [0, 0, 0.028]. A closed profile revolved in 160 segments, 19 200 triangles.
+
 cylinder.stl -- the paper's chamber (R = 35 mm, H = 40 mm) as a closed mesh of its cavity, for
     validating mesh chambers against the analytic cylinder (see cylinder() below).
 """
@@ -49,6 +55,20 @@ def revolve(profile, segments):
             else:
                 tris.append((a[k], a[k1], b[k1]))
                 tris.append((a[k], b[k1], b[k]))
+    return tris
+
+
+def revolve_loop(profile, segments):
+    """Triangles of the closed surface (a torus-like ring) swept by a closed profile of (r, z)
+    points, all off the axis, listed counter-clockwise in the (r, z) plane (as revolve() takes
+    its open one): the last point joins the first."""
+    rings = [[(r * math.cos(2 * math.pi * k / segments), r * math.sin(2 * math.pi * k / segments), z) for k in range(segments)] for r, z in profile]
+    tris = []
+    for a, b in zip(rings, rings[1:] + rings[:1]):
+        for k in range(segments):
+            k1 = (k + 1) % segments
+            tris.append((a[k], a[k1], b[k1]))
+            tris.append((a[k], b[k1], b[k]))
     return tris
 
 
@@ -84,6 +104,37 @@ def pin():
     profile += [(r, top) for r in (7.5, 5.0, 2.5)] + [(0.0, top)]
     assert top == 25.0
     return revolve(profile, 128)
+
+
+def ring():
+    bore, outside, height, edge = 30.0, 45.0, 12.0, 1.5
+    groove, half_width = 4.0, 3.0  # the raceway: a circular groove in the bore
+    mid = 0.5 * height
+
+    def arc(cr, cz, radius, a0, a1, steps):
+        return [(cr + radius * math.cos(a0 + (a1 - a0) * k / steps), cz + radius * math.sin(a0 + (a1 - a0) * k / steps)) for k in range(steps + 1)]
+
+    def line(p, q, step):
+        n = max(1, round(math.dist(p, q) / step))
+        return [(p[0] + (q[0] - p[0]) * k / n, p[1] + (q[1] - p[1]) * k / n) for k in range(1, n)]
+
+    # Counter-clockwise in (r, z): the bottom face outwards, the outside up, the top inwards,
+    # the bore down through the groove; each rounded corner in 6 steps of its quarter circle.
+    loop = arc(bore + edge, edge, edge, math.pi, 1.5 * math.pi, 6)
+    loop += line((bore + edge, 0.0), (outside - edge, 0.0), 1.5)
+    loop += arc(outside - edge, edge, edge, 1.5 * math.pi, 2.0 * math.pi, 6)
+    loop += line((outside, edge), (outside, height - edge), 1.5)
+    loop += arc(outside - edge, height - edge, edge, 0.0, 0.5 * math.pi, 6)
+    loop += line((outside - edge, height), (bore + edge, height), 1.5)
+    loop += arc(bore + edge, height - edge, edge, 0.5 * math.pi, math.pi, 6)
+    # Down the bore to the groove, through it (its centre inside the bore, so that its chord
+    # is 6 mm wide at the bore), and on down to the bottom corner.
+    loop += line((bore, height - edge), (bore, mid + half_width), 1.5)
+    sag = math.sqrt(groove * groove - half_width * half_width)
+    theta = math.asin(half_width / groove)
+    loop += arc(bore - sag, mid, groove, theta, -theta, 12)
+    loop += line((bore, mid - half_width), (bore, edge), 1.5)
+    return revolve_loop(loop, 160)
 
 
 def cylinder():
@@ -161,6 +212,9 @@ if __name__ == "__main__":
     tris = pin()
     write_stl(HERE / "pin.stl", tris, "sonopeen pin with shoulder fillet, mm (data/meshes/generate.py)")
     print(f"pin.stl: {len(tris)} triangles")
+    tris = ring()
+    write_stl(HERE / "ring.stl", tris, "sonopeen bearing outer ring with a raceway groove, mm (data/meshes/generate.py)")
+    print(f"ring.stl: {len(tris)} triangles")
     tris = cylinder()
     write_stl(HERE / "cylinder.stl", tris, "sonopeen: the paper's chamber, R 35 mm H 40 mm, mm (data/meshes/generate.py)")
     print(f"cylinder.stl: {len(tris)} triangles")

@@ -23,7 +23,8 @@ for preset in data/presets/*.toml; do
     large-*) span=(--set run.warmup_s=0.05 --duration 0.5) ;;
     *)       span=(--set run.warmup_s=0.2 --duration 2) ;;
   esac
-  run "$name" --preset "$name" "${span[@]}"
+  # From the file, not the binary's embedded copy: a build from before a preset was added records it too.
+  run "$name" --config "$preset" "${span[@]}"
 done
 # The periodic box (no walls, no gravity), dilute on cells and dense on neighbour lists
 # with renumbering (from φ = 0.40 on).

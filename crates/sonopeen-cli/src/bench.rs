@@ -135,7 +135,8 @@ fn bench_recording(seconds: f64) -> anyhow::Result<()> {
 }
 
 const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
-const CHAMBERS: [&str; 4] = ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin"];
+const CHAMBERS: [&str; 5] =
+    ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin", "large-r100-n8000-ring"];
 
 fn box_name(count: u32, phi: f64) -> String {
     format!("periodic box N={count} phi={phi:.2}")
@@ -319,11 +320,12 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             if sim.fetches_ahead() { "; fetching ahead" } else { "" }
         );
     }
-    let mut plain = None;
+    let (mut plain, mut large) = (None, None);
     for preset in CHAMBERS {
-        // The pin's ratio needs the plain chamber's rate.
+        // The pin's ratio needs the plain chamber's rate, and the ring's the large chamber's.
         if !(wanted(&format!("chamber {preset}"))
-            || (preset == "table1-n1000" && wanted("chamber table1-n1000-pin")))
+            || (preset == "table1-n1000" && wanted("chamber table1-n1000-pin"))
+            || (preset == "large-r100-n8000" && wanted("chamber large-r100-n8000-ring")))
         {
             continue;
         }
@@ -357,17 +359,20 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             c.collisions[0], c.collisions[1], c.collisions[2], c.collisions[3], c.part_collisions
         );
         let rate = n as f64 / wall;
+        let with_part = |plain: Option<f64>, of: &str| {
+            let triangles: usize = cfg.parts.iter().map(|p| p.placed.triangles.len()).sum();
+            println!(
+                "    {} triangles, {} part collisions; {:.2} of the plain {of} chamber's collisions/s",
+                triangles,
+                c.of(sonopeen_engine::EventKind::Part),
+                plain.map_or(f64::NAN, |p| rate / p)
+            );
+        };
         match preset {
             "table1-n1000" => plain = Some(rate),
-            "table1-n1000-pin" => {
-                let triangles: usize = cfg.parts.iter().map(|p| p.placed.triangles.len()).sum();
-                println!(
-                    "    {} triangles, {} part collisions; {:.2} of the plain table1-n1000 chamber's collisions/s",
-                    triangles,
-                    c.of(sonopeen_engine::EventKind::Part),
-                    plain.map_or(f64::NAN, |p| rate / p)
-                );
-            }
+            "large-r100-n8000" => large = Some(rate),
+            "table1-n1000-pin" => with_part(plain, "table1-n1000"),
+            "large-r100-n8000-ring" => with_part(large, "large-r100-n8000"),
             _ => {}
         }
     }
