@@ -123,7 +123,15 @@ pub(crate) struct Features {
     list: Vec<u32>,
     /// Each listed feature's grown box, beside the list: a search reads the boxes of its
     /// cell in sequence, not from the features (200 bytes each, the box at their end).
-    boxes: Vec<[Vec3; 2]>,
+    listed: Vec<Listed>,
+}
+
+/// A feature as a cell lists it for a search: its index and its grown box.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Listed {
+    pub lo: Vec3,
+    pub hi: Vec3,
+    pub f: u32,
 }
 
 impl Features {
@@ -281,14 +289,17 @@ impl Features {
                 fill[c] += 1;
             });
         }
-        let boxes = list.iter().map(|&f| [features[f as usize].lo, features[f as usize].hi]).collect();
+        let listed = list
+            .iter()
+            .map(|&f| Listed { lo: features[f as usize].lo, hi: features[f as usize].hi, f })
+            .collect();
         Features {
             features,
             parts: parts.iter().map(|p| p.placed.clone()).collect(),
             chamber: cavity.cloned(),
             start,
             list,
-            boxes,
+            listed,
         }
     }
 
@@ -306,16 +317,8 @@ impl Features {
 
     /// [`Features::in_cell`], with each feature's grown box.
     #[inline(always)]
-    pub fn in_cell_with_boxes(&self, cell: usize) -> impl Iterator<Item = (u32, &[Vec3; 2])> {
-        let range = self.start[cell] as usize..self.start[cell + 1] as usize;
-        self.list[range.clone()].iter().copied().zip(&self.boxes[range])
-    }
-
-    /// Whether a grown box `[b_lo, b_hi]` ([`Features::in_cell_with_boxes`]) meets the box
-    /// [lo, hi] that a centre sweeps.
-    #[inline(always)]
-    pub fn box_near(b: &[Vec3; 2], lo: Vec3, hi: Vec3) -> bool {
-        (0..3).all(|a| b[0][a] <= hi[a] && lo[a] <= b[1][a])
+    pub fn listed_in_cell(&self, cell: usize) -> &[Listed] {
+        &self.listed[self.start[cell] as usize..self.start[cell + 1] as usize]
     }
 
     /// Time since the flight's start at which a sphere of radius ρ first touches feature f,

@@ -2,7 +2,6 @@
 
 use crate::VizError;
 use sonopeen_engine::Config;
-use sonopeen_engine::config::Domain;
 use sonopeen_engine::sonotrode::Plate;
 
 /// What the viewer draws of a configuration: the chamber, the shot and the plate's motion.

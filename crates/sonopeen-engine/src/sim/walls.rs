@@ -166,10 +166,12 @@ impl Simulation {
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
-        for (f, grown) in self.surfaces.features.in_cell_with_boxes(p.cell as usize) {
-            if !Features::box_near(grown, lo, hi) {
+        for listed in self.surfaces.features.listed_in_cell(p.cell as usize) {
+            // Whether the feature's grown box meets the box the centre sweeps.
+            if !(0..3).all(|a| listed.lo[a] <= hi[a] && lo[a] <= listed.hi[a]) {
                 continue;
             }
+            let f = listed.f;
             if let Some(m) = own
                 && (self.surfaces.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
                     || self.surfaces.features.in_plane(
