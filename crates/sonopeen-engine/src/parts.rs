@@ -118,11 +118,10 @@ pub(crate) struct Features {
     parts: Vec<Arc<TriMesh>>,
     /// The chamber's cavity, for closest points.
     chamber: Option<Arc<TriMesh>>,
-    /// `list[start[c]..start[c + 1]]` are the features cell c must test.
+    /// `listed[start[c]..start[c + 1]]` are the features cell c must test, each with its
+    /// grown box: a search reads the boxes of its cell in sequence, not from the features
+    /// (200 bytes each, the box at their end).
     start: Vec<u32>,
-    list: Vec<u32>,
-    /// Each listed feature's grown box, beside the list: a search reads the boxes of its
-    /// cell in sequence, not from the features (200 bytes each, the box at their end).
     listed: Vec<Listed>,
 }
 
@@ -282,23 +281,18 @@ impl Features {
         }
         let start = count.clone();
         let mut fill = count;
-        let mut list = vec![0u32; start[cells] as usize];
+        let mut listed = vec![Listed { lo: [0.0; 3], hi: [0.0; 3], f: 0 }; start[cells] as usize];
         for (k, f) in features.iter().enumerate() {
             each(f, &mut |c| {
-                list[fill[c] as usize] = k as u32;
+                listed[fill[c] as usize] = Listed { lo: f.lo, hi: f.hi, f: k as u32 };
                 fill[c] += 1;
             });
         }
-        let listed = list
-            .iter()
-            .map(|&f| Listed { lo: features[f as usize].lo, hi: features[f as usize].hi, f })
-            .collect();
         Features {
             features,
             parts: parts.iter().map(|p| p.placed.clone()).collect(),
             chamber: cavity.cloned(),
             start,
-            list,
             listed,
         }
     }
@@ -311,8 +305,8 @@ impl Features {
 
     /// The features that a sphere whose centre is in `cell` must test.
     #[inline(always)]
-    pub fn in_cell(&self, cell: usize) -> &[u32] {
-        &self.list[self.start[cell] as usize..self.start[cell + 1] as usize]
+    pub fn in_cell(&self, cell: usize) -> impl Iterator<Item = u32> + '_ {
+        self.listed_in_cell(cell).iter().map(|l| l.f)
     }
 
     /// [`Features::in_cell`], with each feature's grown box.
@@ -416,7 +410,7 @@ impl Features {
     /// prism along m holds it. For a resumed run, whose keyframe names the face the sphere was
     /// captured on but not the coplanar one it has since moved over.
     pub fn support_under(&self, p: Vec3, m: Vec3, cell: usize, radius: f64) -> Option<u32> {
-        self.in_cell(cell).iter().copied().find(|&f| {
+        self.in_cell(cell).find(|&f| {
             let Shape::Face(tri, n2) = self.features[f as usize].shape else { return false };
             self.features[f as usize].holds == Some(m)
                 && (dot(sub(p, tri.a), m) - radius).abs() <= HOLD_FLATNESS_SIGMA * 2.0 * radius
@@ -469,7 +463,7 @@ impl Features {
     /// face's closest point (`None` when the cell lists no face).
     pub fn nearest_face(&self, p: Vec3, cell: usize) -> Option<(f64, u32, Vec3)> {
         let mut best: Option<(f64, u32, Vec3)> = None;
-        for &f in self.in_cell(cell) {
+        for f in self.in_cell(cell) {
             if self.is_face(f) {
                 let d = sub(p, self.closest_point(f, p));
                 let dist = norm(d);

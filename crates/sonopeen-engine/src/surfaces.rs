@@ -137,6 +137,15 @@ pub(crate) struct Contact {
     pub keeps_slide: bool,
 }
 
+impl Contact {
+    /// What an impact on it reports of a triangle: the part (or [`CHAMBER`]), the triangle
+    /// and the contact's normal; `None` for the analytic surfaces.
+    #[inline]
+    pub(crate) fn reported_part(&self) -> Option<(u32, u32, [f64; 3])> {
+        self.triangle.map(|(part, triangle)| (part, triangle, self.normal))
+    }
+}
+
 /// The surfaces of a system: its analytic walls, the sonotrode, the triangles' features and
 /// the restitution table.
 #[derive(Clone, Debug)]

@@ -6,7 +6,7 @@
 
 use super::*;
 use crate::law::{pair_impulse, wall_rule};
-use crate::surfaces::{Capture, Contact, LawId, SurfaceId};
+use crate::surfaces::{Capture, LawId, SurfaceId};
 
 impl Simulation {
     /// Whether the TC model makes a collision at t of these spheres elastic.
@@ -240,20 +240,7 @@ impl Simulation {
             }
         }
         self.p[i].v = v;
-        let e = Impact {
-            kind: contact.kind,
-            t,
-            i,
-            j: None,
-            regularised,
-            grazing: false,
-            c,
-            vi0: v0,
-            vj0: [0.0; 3],
-            delta_v: [0.0; 3],
-            wall_velocity: contact.velocity[2],
-            part: contact.triangle.map(|(part, triangle)| (part, triangle, n)),
-        };
+        let e = Impact::on_surface(contact, t, i, v0, regularised, c);
         self.book_on_surface(e, contact, predict, sink);
     }
 
@@ -298,27 +285,25 @@ impl Simulation {
                 let push = self.creep_speed();
                 self.p[i].v =
                     [v0[0] - (vn + push) * n[0], v0[1] - (vn + push) * n[1], v0[2] - (vn + push) * n[2]];
-                let e = Impact {
-                    kind: contact.kind,
-                    t,
-                    i,
-                    j: None,
-                    regularised: true,
-                    grazing: false,
-                    c: 1.0,
-                    vi0: v0,
-                    vj0: [0.0; 3],
-                    delta_v: [0.0; 3],
-                    wall_velocity: 0.0,
-                    part: contact.triangle.map(|(part, triangle)| (part, triangle, n)),
-                };
+                // An elastic push: reported as regularised, with c = 1.
+                let e = Impact::on_surface(contact, t, i, v0, true, 1.0);
                 self.book_on_surface(e, contact, true, sink);
                 return;
             }
             _ => {}
         }
-        let part = contact.triangle.map(|(part, triangle)| (part, triangle, n));
-        self.grazed(contact.kind, t, i, None, v0, [0.0; 3], contact.velocity[2], part, true, sink);
+        self.grazed(
+            contact.kind,
+            t,
+            i,
+            None,
+            v0,
+            [0.0; 3],
+            contact.velocity[2],
+            contact.reported_part(),
+            true,
+            sink,
+        );
     }
 
     /// [`Simulation::book`] for an impact on a surface, after which a sphere that the

@@ -115,8 +115,7 @@ impl Simulation {
         self.set_resting(i, false);
         let contact = self.surfaces.contact(SurfaceId::Feature(f), self.p[i].r, t, self.half_sigma);
         let v = self.p[i].v;
-        let part = contact.triangle.map(|(part, triangle)| (part, triangle, contact.normal));
-        self.grazed(contact.kind, t, i, None, v, [0.0; 3], 0.0, part, true, sink);
+        self.grazed(contact.kind, t, i, None, v, [0.0; 3], 0.0, contact.reported_part(), true, sink);
     }
 
     pub(super) fn set_sliding(&mut self, i: usize, sliding: bool) {

@@ -67,7 +67,7 @@ use crate::parts::{Features, NO_FACE};
 use crate::prefetch::prefetch;
 use crate::shells::Shells;
 use crate::sonotrode::{Plate, Vertical};
-use crate::surfaces::{Laws, SurfaceId, Surfaces, Walls};
+use crate::surfaces::{Contact, Laws, SurfaceId, Surfaces, Walls};
 use serde::{Deserialize, Serialize};
 use sonopeen_geometry::Parabola;
 use sonopeen_geometry::sphere_cylinder::{self, Cylinder};
@@ -263,6 +263,27 @@ struct Impact {
     /// Part (or [`crate::parts::CHAMBER`]), triangle and contact normal of an impact on a
     /// static triangle.
     part: Option<(u32, u32, [f64; 3])>,
+}
+
+impl Impact {
+    /// An impact with an impulse of sphere i on a surface at t (its velocity before, v0),
+    /// with restitution c, as the surface reports it: its kind, its velocity, its triangle.
+    fn on_surface(contact: &Contact, t: f64, i: usize, v0: [f64; 3], regularised: bool, c: f64) -> Impact {
+        Impact {
+            kind: contact.kind,
+            t,
+            i,
+            j: None,
+            regularised,
+            grazing: false,
+            c,
+            vi0: v0,
+            vj0: [0.0; 3],
+            delta_v: [0.0; 3],
+            wall_velocity: contact.velocity[2],
+            part: contact.reported_part(),
+        }
+    }
 }
 
 /// Calendar events per sphere between two renumberings ([`Simulation::renumber`]): by then

@@ -130,7 +130,8 @@ impl Simulation {
     pub(super) fn part_time(&self, i: usize, best: &mut Candidate, t_cross: f64) {
         // Most cells list no feature: nothing to do there, not even the window (its swept
         // box and chord were 4 % of the instructions of `table1-n1000-pin`).
-        if self.surfaces.features.in_cell(self.p[i].cell as usize).is_empty() {
+        let listed = self.surfaces.features.listed_in_cell(self.p[i].cell as usize);
+        if listed.is_empty() {
             return;
         }
         if self.sliding[i] {
@@ -166,12 +167,12 @@ impl Simulation {
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
-        for listed in self.surfaces.features.listed_in_cell(p.cell as usize) {
+        for entry in listed {
             // Whether the feature's grown box meets the box the centre sweeps.
-            if !(0..3).all(|a| listed.lo[a] <= hi[a] && lo[a] <= listed.hi[a]) {
+            if !(0..3).all(|a| entry.lo[a] <= hi[a] && lo[a] <= entry.hi[a]) {
                 continue;
             }
-            let f = listed.f;
+            let f = entry.f;
             if let Some(m) = own
                 && (self.surfaces.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
                     || self.surfaces.features.in_plane(
