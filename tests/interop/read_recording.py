@@ -1,8 +1,10 @@
-"""Reads a sonopeen recording (format 3) with the official `mcap` Python package and numpy,
+"""Reads a sonopeen recording (format 3, or 4 for spinning shot) with the official `mcap` Python package and numpy,
 decoding the records from the layouts documented in crates/sonopeen-record/FORMAT.md and
 nothing else, and checks the result against `sonopeen info --json`. With parts, or in a prism
 or mesh chamber, it also decodes the mesh attachments and checks every impact that names a
-triangle against it: the centre lies σ/2 from the triangle's closest point.
+triangle against it: the centre lies σ/2 from the triangle's closest point. In format 4 it
+turns every sphere's spin at every impulse by FORMAT.md's rule and checks the replayed spins
+against the last keyframe's.
 
     python3 tests/interop/read_recording.py RUN.mcap INFO.json
 """
@@ -15,6 +17,8 @@ from mcap.reader import make_reader
 
 COLLISION = np.dtype([("time_s", "<f8"), ("i", "<u4"), ("j", "<u4"), ("kind", "u1"), ("flags", "u1"), ("v", "<f8", 3)])
 SPHERE = np.dtype([("r", "<f8", 3), ("v", "<f8", 3), ("t", "<f8"), ("last_collision", "<f8"), ("flags", "<u8")])
+# Format 4: each sphere's record followed by its angular velocity, rad/s.
+SPINNING_SPHERE = np.dtype(SPHERE.descr + [("spin", "<f8", 3)])
 COUNTERS = np.dtype([("collisions", "<u8", 5), ("regularised", "<u8"), ("grazing", "<u8"),
                      ("pair_virial_m2_s", "<f8"), ("max_overlap_sigma", "<f8")])
 KINDS = ["pair", "side_wall", "cover", "sonotrode", "part"]
@@ -72,8 +76,11 @@ class Replay:
     the side wall's circle while sliding, or in the plane of the floor or face that holds it),
     as a reader without sonopeen would. `triangles(part, j)` gives a support's triangle."""
 
-    def __init__(self, spheres, g, rw, half_sigma, triangles=None):
+    def __init__(self, spheres, g, rw, half_sigma, triangles=None, kappa=None):
         self.r = spheres["r"].copy()
+        # Format 4: the spins, and κ of I = κ m (σ/2)²; None in format 3.
+        self.w = spheres["spin"].copy() if kappa is not None else None
+        self.kappa = kappa
         self.v = spheres["v"].copy()
         self.t = spheres["t"].copy()
         self.sliding = (spheres["flags"] & 1) != 0
@@ -117,6 +124,26 @@ class Replay:
         part of its velocity along that normal."""
         t, i, j, kind, flags = float(e["time_s"]), int(e["i"]), int(e["j"]), int(e["kind"]), int(e["flags"])
         ri, vi = self.at(i, t)
+        if self.w is not None and not flags & 2:
+            # FORMAT.md, Spin: Δω = n × Δv / (κ σ/2) at every impulse, n from the centre into the
+            # surface (from i to j for a pair, both spheres alike), from the positions at the event.
+            if kind == 0:
+                d = self.at(j, t)[0] - ri
+                n, dv = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]), e["v"]
+            else:
+                if triangle is not None:
+                    d = closest_point(ri, *triangle) - ri
+                    n = d / np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                elif kind == 1:
+                    rho = np.sqrt(ri[0] * ri[0] + ri[1] * ri[1])
+                    n = np.array([ri[0] / rho, ri[1] / rho, 0.0])
+                else:
+                    n = np.array([0.0, 0.0, 1.0 if kind == 2 else -1.0])
+                dv = e["v"] - vi
+            dw = np.cross(n, dv) * (1.0 / (self.kappa * self.half_sigma))
+            self.w[i] += dw
+            if kind == 0:
+                self.w[j] += dw
         mi = self.m[i] if (flags & 16) else None
         if kind == 0:
             rj, vj = self.at(j, t)
@@ -148,6 +175,7 @@ class Replay:
 def main(path, info_path):
     info = json.load(open(info_path))
     assert COLLISION.itemsize == 42 and SPHERE.itemsize == 72 and COUNTERS.itemsize == 72
+    assert SPINNING_SPHERE.itemsize == 96
     by_kind = np.zeros(5, dtype=np.int64)
     part_hits = []
     regularised = grazing = keyframes = stats = 0
@@ -156,8 +184,14 @@ def main(path, info_path):
     with open(path, "rb") as f:
         reader = make_reader(f)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        assert meta["sonopeen"]["format_version"] == "3", meta
+        version = meta["sonopeen"]["format_version"]
+        assert version in ("3", "4"), meta
         config = tomllib.loads(meta["sonopeen"]["config_toml"])
+        # Format 4 is a run that spins: friction on some restitution law.
+        laws = list(config["restitution"].values()) + [p["restitution"] for p in config.get("parts", [])]
+        assert (version == "4") == any("friction" in law for law in laws), version
+        kappa = config["shot"].get("inertia_factor", 0.4) if version == "4" else None
+        sphere_dtype = SPINNING_SPHERE if version == "4" else SPHERE
         n = config["shot"]["count"]
         g = config.get("gravity", {}).get("g_m_s2", 9.81)
         sigma = config["shot"]["diameter_m"]
@@ -178,12 +212,12 @@ def main(path, info_path):
         for schema, channel, message in reader.iter_messages():
             data = message.data
             if channel.topic == "/collisions":
-                assert schema.name == "sonopeen.CollisionBlock.v3"
+                assert schema.name == f"sonopeen.CollisionBlock.v{version}"
                 count = int(np.frombuffer(data[:8], "<u8")[0])
                 block = np.frombuffer(data[8:], dtype=COLLISION)
                 assert len(block) == count
                 if replay is None:
-                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma, triangle_of)
+                    replay = Replay(first_spheres, g, config["domain"].get("radius_m", 0) - 0.5 * sigma, 0.5 * sigma, triangle_of, kappa)
                 for e in block:
                     on_triangle = e["kind"] >= 4 or (e["kind"] in (1, 2) and e["j"] != 0xFFFFFFFF)
                     triangle, part = None, None
@@ -206,19 +240,19 @@ def main(path, info_path):
                 times.append(block["time_s"][real])
                 assert message.log_time == round(block["time_s"][0] * 1e9)
             elif channel.topic == "/keyframes":
-                assert schema.name == "sonopeen.Keyframe.v3"
+                assert schema.name == f"sonopeen.Keyframe.v{version}"
                 time_s = np.frombuffer(data[:8], "<f8")[0]
                 counters = np.frombuffer(data[8:80], dtype=COUNTERS)[0]
                 count = int(np.frombuffer(data[80:88], "<u8")[0])
                 assert count == n
-                spheres = np.frombuffer(data[88:], dtype=SPHERE)
+                spheres = np.frombuffer(data[88:], dtype=sphere_dtype)
                 assert len(spheres) == n
                 last_keyframe = (time_s, counters, spheres)
                 if first_spheres is None:
                     first_spheres = spheres
                 keyframes += 1
             elif channel.topic == "/stats":
-                assert schema.name == "sonopeen.RunStats.v3" and len(data) == 96
+                assert schema.name == f"sonopeen.RunStats.v{version}" and len(data) == 96
                 last_stats = np.frombuffer(data[:24], "<f8"), np.frombuffer(data[24:], dtype=COUNTERS)[0]
                 stats += 1
     times = np.concatenate(times)
@@ -254,13 +288,20 @@ def main(path, info_path):
     # keyframe's states.
     worst_position = max(np.abs(replay.at(k, t_key)[0] - now[k][0]).max() for k in range(n))
     assert worst_position < 1e-9 * sigma, worst_position
+    spin_note = ""
+    if kappa is not None:
+        # The spins turned event by event from the first keyframe land on the last keyframe's.
+        worst_spin = np.abs(replay.w - spheres["spin"]).max()
+        scale = np.abs(spheres["spin"]).max()
+        assert scale > 0 and worst_spin <= 1e-9 * scale, (worst_spin, scale)
+        spin_note = f"; spins replayed from FORMAT.md within {worst_spin:.1e} rad/s of the last keyframe's (largest {scale:.1f} rad/s)"
     ke = 0.5 * mass * (v**2).sum()
     pe = mass * g * z.sum()
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
           f"{stats} statistics, {len(hits)} part impacts and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor or a face, "
-          f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s: all agree with sonopeen info")
+          f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s{spin_note}: all agree with sonopeen info")
 
 
 if __name__ == "__main__":

@@ -12,14 +12,14 @@ pub const ELASTIC: RestitutionLaw = RestitutionLaw::ELASTIC;
 
 /// A constant-restitution surface with tangential coefficient `ct`.
 pub fn surface(c: f64, ct: f64) -> RestitutionLaw {
-    RestitutionLaw::Constant { c, tangential: ct }
+    RestitutionLaw::constant(c, ct)
 }
 
 /// A chamber configuration with every surface elastic, no TC model, and a static floor.
 pub fn chamber(n: u32, radius_m: f64, height_m: f64, g: f64) -> Config {
     Config {
         domain: Domain::Chamber { radius_m, height_m },
-        shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0 },
+        shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0, inertia_factor: 0.4 },
         gravity: Gravity { g_m_s2: g },
         sonotrode: Sonotrode {
             amplitude_m: 0.0,

@@ -21,6 +21,7 @@ fn with_spheres(cfg: &Config, spheres: &[([f64; 3], [f64; 3])]) -> Simulation {
             sliding: false,
             resting: false,
             support: None,
+            spin: [0.0; 3],
         })
         .collect();
     Simulation::from_states(&cfg, 0.0, &states).unwrap()
@@ -253,6 +254,7 @@ fn sliding_spheres_meet_where_the_circle_says_and_are_knocked_off_the_wall() {
             sliding: true,
             resting: false,
             support: None,
+            spin: [0.0; 3],
         },
         LazyState {
             r: at(1.0, 0.02),
@@ -262,6 +264,7 @@ fn sliding_spheres_meet_where_the_circle_says_and_are_knocked_off_the_wall() {
             sliding: true,
             resting: false,
             support: None,
+            spin: [0.0; 3],
         },
     ];
     let mut sim = Simulation::from_states(&cfg, 0.0, &states).unwrap();

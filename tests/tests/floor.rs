@@ -15,7 +15,16 @@ const G: f64 = 9.81;
 const HALF: f64 = 0.0015;
 
 fn state(r: [f64; 3], v: [f64; 3], resting: bool) -> LazyState {
-    LazyState { r, v, t: 0.0, last_collision: f64::NEG_INFINITY, sliding: false, resting, support: None }
+    LazyState {
+        r,
+        v,
+        t: 0.0,
+        last_collision: f64::NEG_INFINITY,
+        sliding: false,
+        resting,
+        support: None,
+        spin: [0.0; 3],
+    }
 }
 
 /// The elastic chamber with an inelastic static floor and the TC model on.

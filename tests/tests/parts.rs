@@ -33,6 +33,7 @@ fn first_part_impact(parts: Vec<Part>, r: [f64; 3]) -> Collision {
         sliding: false,
         resting: false,
         support: None,
+        spin: [0.0; 3],
     };
     let mut sim = Simulation::from_states(&config, 0.0, &[state]).expect("valid");
     let mut events = Vec::new();
@@ -145,12 +146,13 @@ fn an_elastic_gas_among_parts_conserves_energy_and_stays_out_of_them() {
 #[test]
 fn a_restart_from_the_lazy_states_finds_the_same_events() {
     let mut config = gas();
-    config.restitution.pair = RestitutionLaw::Constant { c: 0.97, tangential: 5.0 / 7.0 };
-    config.parts[0].restitution = RestitutionLaw::Threshold { c0: 0.8, v0_m_s: 0.5, tangential: 5.0 / 7.0 };
+    config.restitution.pair = RestitutionLaw::constant(0.97, 5.0 / 7.0);
+    config.parts[0].restitution =
+        RestitutionLaw::Threshold { c0: 0.8, v0_m_s: 0.5, tangential: 5.0 / 7.0, friction: None };
     config.collapse.tc_s = 1e-6;
     // An inelastic side wall, and a lug that stands 1 mm from the circle of the centres
     // at the wall.
-    config.restitution.side_wall = RestitutionLaw::Constant { c: 0.6, tangential: 5.0 / 7.0 };
+    config.restitution.side_wall = RestitutionLaw::constant(0.6, 5.0 / 7.0);
     config.parts.push(part("lug", meshes::cuboid([0.030, -0.0025, 0.002], [0.0325, 0.0025, 0.012])));
     let mut whole = Simulation::new(&config).unwrap();
     let mut events_whole = Vec::new();
@@ -178,7 +180,7 @@ fn a_sphere_sliding_on_the_side_wall_runs_into_a_lug() {
     // the face when rw sin φ = −ρ, at t = (φ − φ₀)/ω; the elastic impulse reverses v_y.
     let mut config = chamber(1, 0.035, 0.040, 0.0);
     config.collapse.tc_s = 1e-6;
-    config.restitution.side_wall = RestitutionLaw::Constant { c: 0.2, tangential: 1.0 };
+    config.restitution.side_wall = RestitutionLaw::constant(0.2, 1.0);
     config.parts = vec![part("lug", meshes::cuboid([0.030, 0.0, 0.01], [0.0345, 0.002, 0.03]))];
     let rw = 0.035 - RHO;
     let (phi0, speed) = (-0.4f64, 0.5);
@@ -193,6 +195,7 @@ fn a_sphere_sliding_on_the_side_wall_runs_into_a_lug() {
         sliding: true,
         resting: false,
         support: None,
+        spin: [0.0; 3],
     };
     let mut sim = Simulation::from_states(&config, 0.0, &[state]).unwrap();
     assert!(sim.is_sliding(0));

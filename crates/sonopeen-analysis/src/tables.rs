@@ -81,6 +81,11 @@ struct ImpactColumns {
     /// For a part impact, the part's index and the triangle hit; null otherwise.
     part: Vec<Option<u32>>,
     triangle: Vec<Option<u32>>,
+    /// In a recording whose shot spins (format 4): |ω| before and after the impact, and the
+    /// slip speed |g_t| of the contact point before it (`crate::law::slip_velocity`).
+    spin_rad_s: Vec<f64>,
+    spin_after_rad_s: Vec<f64>,
+    slip_m_s: Vec<f64>,
 }
 
 impl ImpactColumns {
@@ -113,6 +118,9 @@ impl ImpactColumns {
             from_z_m: Vec::with_capacity(rows),
             part: Vec::new(),
             triangle: Vec::new(),
+            spin_rad_s: Vec::new(),
+            spin_after_rad_s: Vec::new(),
+            slip_m_s: Vec::new(),
         }
     }
 
@@ -156,6 +164,13 @@ impl ImpactColumns {
             columns.push(
                 UInt32Chunked::from_iter_options("triangle".into(), c.triangle.into_iter()).into_column(),
             );
+            if !c.spin_rad_s.is_empty() {
+                columns.extend([
+                    f64_column("spin_rad_s", c.spin_rad_s),
+                    f64_column("spin_after_rad_s", c.spin_after_rad_s),
+                    f64_column("slip_m_s", c.slip_m_s),
+                ]);
+            }
         }
         DataFrame::new_infer_height(columns)
     }
@@ -259,6 +274,9 @@ pub struct ImpactRows {
     impacts: u64,
     cols: ImpactColumns,
     parts: PartColumns,
+    /// Whether the shot spins (its spin columns are filled), and its radius σ/2.
+    spins: bool,
+    radius: f64,
 }
 
 impl ImpactRows {
@@ -273,6 +291,8 @@ impl ImpactRows {
             impacts: 0,
             cols: ImpactColumns::default(),
             parts: PartColumns::default(),
+            spins: rec.config().spins(),
+            radius: 0.5 * rec.config().shot.diameter_m,
         }
     }
 
@@ -414,6 +434,14 @@ impl ImpactRows {
             let part = e.record.part().map(|p| p as u32);
             cols.part.push(part);
             cols.triangle.push(part.map(|_| e.record.j));
+            if self.spins {
+                let norm = |w: [f64; 3]| (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+                let g =
+                    sonopeen_engine::law::slip_velocity(v_rel, [0.0; 3], e.spin_i_before, n_hat, self.radius);
+                cols.spin_rad_s.push(norm(e.spin_i_before));
+                cols.spin_after_rad_s.push(norm(e.spin_i_after));
+                cols.slip_m_s.push(norm(g));
+            }
         }
     }
 

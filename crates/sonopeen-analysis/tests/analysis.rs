@@ -817,3 +817,25 @@ fn uniform_dents_on_a_face_of_a_part_follow_avrami() {
     }
     assert!(c.t98_s.is_none() && (c.unexposed_area_share - 5.0 / 6.0).abs() < 1e-9);
 }
+
+#[test]
+fn the_impacts_of_spinning_shot_carry_the_spin_and_the_slip_at_contact() {
+    let path = record_preset("table1-n1000-rough", 0.2, 0.1, "rough.mcap", &RecorderOptions::default());
+    let rec = Recording::open(&path).unwrap();
+    let impacts = tables::impacts(&rec, Window::after_warmup(&rec)).unwrap();
+    let col =
+        |name: &str| impacts.column(name).unwrap().f64().unwrap().into_no_null_iter().collect::<Vec<f64>>();
+    let (spin, after, slip, vt) =
+        (col("spin_rad_s"), col("spin_after_rad_s"), col("slip_m_s"), col("v_tangential_m_s"));
+    assert!(spin.len() > 1000, "{} impacts", spin.len());
+    // Friction changes the spins; the slip differs from the bare tangential speed by the
+    // spin's ω × a n̂ (bounded by |ω| a), and is what Walton's law acts on.
+    assert!(spin.iter().zip(&after).filter(|(a, b)| a != b).count() > spin.len() / 2);
+    for k in 0..spin.len() {
+        assert!(slip[k] >= 0.0 && (slip[k] - vt[k]).abs() <= spin[k] * 1.5e-3 * (1.0 + 1e-9) + 1e-12);
+    }
+    // A run without friction keeps today's columns.
+    let plain = record_preset("table1-n50", 0.1, 0.1, "plain-spinless.mcap", &RecorderOptions::default());
+    let plain = Recording::open(&plain).unwrap();
+    assert!(tables::impacts(&plain, Window::after_warmup(&plain)).unwrap().column("spin_rad_s").is_err());
+}

@@ -135,8 +135,14 @@ fn bench_recording(seconds: f64) -> anyhow::Result<()> {
 }
 
 const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
-const CHAMBERS: [&str; 5] =
-    ["table1-n200", "table1-n1000", "large-r100-n8000", "table1-n1000-pin", "large-r100-n8000-ring"];
+const CHAMBERS: [&str; 6] = [
+    "table1-n200",
+    "table1-n1000",
+    "large-r100-n8000",
+    "table1-n1000-pin",
+    "large-r100-n8000-ring",
+    "table1-n1000-rough",
+];
 
 fn box_name(count: u32, phi: f64) -> String {
     format!("periodic box N={count} phi={phi:.2}")
@@ -322,9 +328,11 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
     }
     let (mut plain, mut large) = (None, None);
     for preset in CHAMBERS {
-        // The pin's ratio needs the plain chamber's rate, and the ring's the large chamber's.
+        // The pin's and the rough shot's ratios need the plain chamber's rate, and the ring's
+        // the large chamber's.
         if !(wanted(&format!("chamber {preset}"))
-            || (preset == "table1-n1000" && wanted("chamber table1-n1000-pin"))
+            || (preset == "table1-n1000"
+                && (wanted("chamber table1-n1000-pin") || wanted("chamber table1-n1000-rough")))
             || (preset == "large-r100-n8000" && wanted("chamber large-r100-n8000-ring")))
         {
             continue;
@@ -373,6 +381,10 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             "large-r100-n8000" => large = Some(rate),
             "table1-n1000-pin" => with_part(plain, "table1-n1000"),
             "large-r100-n8000-ring" => with_part(large, "large-r100-n8000"),
+            "table1-n1000-rough" => println!(
+                "    spinning shot, Walton's friction on every surface: {:.2} of the plain table1-n1000 chamber's collisions/s",
+                plain.map_or(f64::NAN, |p| rate / p)
+            ),
             _ => {}
         }
     }

@@ -332,6 +332,35 @@ mod tests {
         assert!(e.contains("`parts[0].name`") && e.contains("10000 characters") && e.len() < 600, "{e}");
     }
 
+    /// Walton's friction (issue 30): its keys round-trip, a law without them writes the keys
+    /// it always wrote, and `tangential` beside `friction` is refused naming both.
+    #[test]
+    fn friction_keys_round_trip_and_exclude_tangential() {
+        let rough = load(Source::Preset("table1-n1000-rough"), &[]).unwrap();
+        assert!(rough.spins());
+        let f = rough.restitution.side_wall.friction().unwrap();
+        assert_eq!((f.mu, f.beta0), (0.092, 0.44));
+        let text = to_toml(&rough);
+        assert!(text.contains("friction = 0.092") && !text.contains("tangential"), "{text}");
+        assert_eq!(load(Source::Text { toml: &text, origin: "x" }, &[]).unwrap(), rough);
+        let plain = load(Source::Preset("table1-n1000"), &[]).unwrap();
+        assert!(
+            !plain.spins() && !to_toml(&plain).contains("friction") && !to_toml(&plain).contains("inertia")
+        );
+        for args in [
+            vec!["restitution.cover.friction=0.2", "restitution.cover.beta0=0.3"],
+            vec!["restitution.cover.beta0=0.3"],
+        ] {
+            let args: Vec<String> = args.into_iter().map(String::from).collect();
+            let e = load(Source::Preset("table1-n1000"), &args).unwrap_err().to_string();
+            assert!(e.contains("restitution.cover") && e.contains("tangential"), "{e}");
+        }
+        let e = load(Source::Preset("table1-n1000-rough"), &["restitution.pair.friction=-1".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("restitution.pair.friction"), "{e}");
+    }
+
     #[test]
     fn errors_name_the_field() {
         let cases = [

@@ -178,7 +178,7 @@ mod tests {
     fn gas(phi: f64, n: u32) -> Config {
         Config {
             domain: Domain::PeriodicBox { packing_fraction: phi },
-            shot: Shot { count: n, diameter_m: 1.0, density_kg_m3: 1.0 },
+            shot: Shot { count: n, diameter_m: 1.0, density_kg_m3: 1.0, inertia_factor: 0.4 },
             gravity: Gravity { g_m_s2: 0.0 },
             sonotrode: Sonotrode::default(),
             restitution: Restitution {
@@ -231,10 +231,10 @@ mod tests {
 
     #[test]
     fn the_paper_chamber_is_a_modest_run() {
-        let steel = RestitutionLaw::Constant { c: 0.91, tangential: 1.0 };
+        let steel = RestitutionLaw::constant(0.91, 1.0);
         let mut config = gas(0.1, 1000);
         config.domain = Domain::Chamber { radius_m: 0.035, height_m: 0.04 };
-        config.shot = Shot { count: 1000, diameter_m: 0.003, density_kg_m3: 7800.0 };
+        config.shot = Shot { count: 1000, diameter_m: 0.003, density_kg_m3: 7800.0, inertia_factor: 0.4 };
         config.gravity = Gravity::default();
         config.restitution = Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: steel };
         let e = Estimate::of(&config);

@@ -45,10 +45,10 @@
 //! ```
 //! use sonopeen_engine::{config::*, Simulation};
 //!
-//! let steel = RestitutionLaw::Constant { c: 0.91, tangential: 1.0 };
+//! let steel = RestitutionLaw::constant(0.91, 1.0);
 //! let config = Config {
 //!     domain: Domain::Chamber { radius_m: 0.035, height_m: 0.040 },
-//!     shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0 },
+//!     shot: Shot { count: 50, diameter_m: 0.003, density_kg_m3: 7800.0, inertia_factor: 0.4 },
 //!     gravity: Gravity::default(),
 //!     sonotrode: Sonotrode::default(),
 //!     restitution: Restitution { pair: steel, side_wall: steel, cover: steel, sonotrode: RestitutionLaw::ELASTIC },
@@ -72,7 +72,7 @@ pub mod config;
 pub mod estimate;
 pub mod event;
 mod init;
-mod law;
+pub mod law;
 pub mod math;
 mod pairs;
 pub mod parts;

@@ -99,4 +99,4 @@ pub fn lazy_flight(
 }
 
 pub use sonopeen_geometry::roots::first_entry;
-pub use sonopeen_geometry::vector::{dot, sub};
+pub use sonopeen_geometry::vector::{cross, dot, sub};

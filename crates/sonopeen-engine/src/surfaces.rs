@@ -174,8 +174,8 @@ impl Surfaces {
                 let Walls::Chamber { rw2, .. } = self.walls else {
                     unreachable!("side-wall events only arise in the cylinder")
                 };
+                let n = crate::law::side_wall_normal(r);
                 let rho = (r[0] * r[0] + r[1] * r[1]).sqrt();
-                let n = [r[0] / rho, r[1] / rho, 0.0];
                 Contact {
                     point: [r[0] + radius * n[0], r[1] + radius * n[1], r[2]],
                     normal: n,

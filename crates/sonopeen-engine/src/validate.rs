@@ -89,16 +89,33 @@ fn unit_interval(field: &str, x: f64) -> Result<(), ConfigError> {
 impl RestitutionLaw {
     fn validate(&self, path: &str) -> Result<(), ConfigError> {
         match *self {
-            RestitutionLaw::Constant { c, tangential } => {
+            RestitutionLaw::Constant { c, tangential, .. } => {
                 unit_interval(&format!("{path}.c"), c)?;
-                unit_interval(&format!("{path}.tangential"), tangential)
+                unit_interval(&format!("{path}.tangential"), tangential)?;
             }
-            RestitutionLaw::Threshold { c0, v0_m_s, tangential } => {
+            RestitutionLaw::Threshold { c0, v0_m_s, tangential, .. } => {
                 unit_interval(&format!("{path}.c0"), c0)?;
                 positive(&format!("{path}.v0_m_s"), v0_m_s)?;
-                unit_interval(&format!("{path}.tangential"), tangential)
+                unit_interval(&format!("{path}.tangential"), tangential)?;
             }
         }
+        if let Some(f) = self.friction() {
+            if !(f.mu >= 0.0) {
+                return Err(err(
+                    &format!("{path}.friction"),
+                    f.mu,
+                    "a Coulomb friction coefficient ≥ 0 is required (inf: a contact never slides)",
+                ));
+            }
+            if !(-1.0..=1.0).contains(&f.beta0) {
+                return Err(err(
+                    &format!("{path}.beta0"),
+                    f.beta0,
+                    "the tangential restitution at sticking must lie in [-1, 1] (-1 smooth, +1 perfectly rough)",
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -108,6 +125,14 @@ impl Config {
         let sigma = self.shot.diameter_m;
         positive("shot.diameter_m", sigma)?;
         positive("shot.density_kg_m3", self.shot.density_kg_m3)?;
+        let kappa = self.shot.inertia_factor;
+        if !(kappa > 0.0 && kappa <= MAX_INERTIA_FACTOR) {
+            return Err(err(
+                "shot.inertia_factor",
+                kappa,
+                "κ in I = κ m (σ/2)² must lie in (0, 2/3]: 2/5 for solid shot, 2/3 for a thin hollow shell",
+            ));
+        }
         if self.shot.count == 0 {
             return Err(err("shot.count", 0, "at least one sphere is required"));
         }

@@ -19,31 +19,35 @@ compile_error!(
     "sonopeen's recording format is little-endian and read zero-copy; big-endian hosts are not supported"
 );
 
-/// Version of the recording format written by this crate. Version 2 added parts: impacts
-/// on a part's triangle (`kind` ≥ 4), a fifth collision counter, and each part's placed mesh
-/// as an attachment. Version 3 added prism and mesh chambers: their cavity as an attachment,
-/// and in a side-wall or cover impact on it, the triangle hit (`j`); the layouts are those
-/// of version 2.
-pub const FORMAT_VERSION: u32 = 3;
+/// The newest version of the recording format, which this crate reads and writes. Version 2
+/// added parts: impacts on a part's triangle (`kind` ≥ 4), a fifth collision counter, and
+/// each part's placed mesh as an attachment. Version 3 added prism and mesh chambers: their
+/// cavity as an attachment, and in a side-wall or cover impact on it, the triangle hit (`j`);
+/// the layouts are those of version 2. Version 4 is a run that spins (friction on some
+/// surface, [`sonopeen_engine::Config::spins`]): its keyframes carry each sphere's angular
+/// velocity, and the spins follow from the collisions (FORMAT.md). A run without spin is
+/// still written as version 3 ([`version_for`]), byte for byte as before.
+pub const FORMAT_VERSION: u32 = 4;
 
-/// Topic and schema of the collision channel.
+/// The format version a run of `config` is written in: 4 if the shot spins, else 3.
+pub fn version_for(config: &sonopeen_engine::Config) -> u32 {
+    if config.spins() { 4 } else { 3 }
+}
+
+/// Topic of the collision channel.
 pub const COLLISIONS_TOPIC: &str = "/collisions";
-pub const COLLISIONS_SCHEMA: &str = "sonopeen.CollisionBlock.v3";
-/// Topic and schema of the keyframe channel.
+/// Topic of the keyframe channel.
 pub const KEYFRAMES_TOPIC: &str = "/keyframes";
-pub const KEYFRAMES_SCHEMA: &str = "sonopeen.Keyframe.v3";
-/// Topic and schema of the run-statistics channel.
+/// Topic of the run-statistics channel.
 pub const STATS_TOPIC: &str = "/stats";
-pub const STATS_SCHEMA: &str = "sonopeen.RunStats.v3";
 
 /// The schema names of a format version, in channel order (collisions, keyframes, stats).
 pub fn schemas(version: u32) -> [&'static str; 3] {
-    if version >= 3 {
-        [COLLISIONS_SCHEMA, KEYFRAMES_SCHEMA, STATS_SCHEMA]
-    } else if version == 2 {
-        ["sonopeen.CollisionBlock.v2", "sonopeen.Keyframe.v2", "sonopeen.RunStats.v2"]
-    } else {
-        ["sonopeen.CollisionBlock.v1", "sonopeen.Keyframe.v1", "sonopeen.RunStats.v1"]
+    match version {
+        4.. => ["sonopeen.CollisionBlock.v4", "sonopeen.Keyframe.v4", "sonopeen.RunStats.v4"],
+        3 => ["sonopeen.CollisionBlock.v3", "sonopeen.Keyframe.v3", "sonopeen.RunStats.v3"],
+        2 => ["sonopeen.CollisionBlock.v2", "sonopeen.Keyframe.v2", "sonopeen.RunStats.v2"],
+        _ => ["sonopeen.CollisionBlock.v1", "sonopeen.Keyframe.v1", "sonopeen.RunStats.v1"],
     }
 }
 
@@ -214,12 +218,25 @@ impl From<SphereRecord> for LazyState {
             sliding: s.flags & 1 != 0,
             resting: s.flags & 2 != 0,
             support,
+            spin: [0.0; 3],
         }
     }
 }
 
 /// Size of one encoded [`SphereRecord`].
 pub const SPHERE_RECORD_LEN: usize = std::mem::size_of::<SphereRecord>();
+
+/// One sphere's lazy state in a keyframe of format version 4, 96 bytes: the version 3
+/// record, then its angular velocity ω, rad/s.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable, Serialize, Deserialize)]
+#[repr(C, packed)]
+pub struct SpinningSphereRecord {
+    pub sphere: SphereRecord,
+    pub spin: [f64; 3],
+}
+
+/// Size of one encoded [`SpinningSphereRecord`].
+pub const SPINNING_SPHERE_RECORD_LEN: usize = std::mem::size_of::<SpinningSphereRecord>();
 
 /// The engine's physical running totals, 72 bytes. Its bookkeeping counts (cell
 /// crossings, stale calendar entries, re-checks, wall captures) are left out: they depend on the calendar's history,
@@ -361,6 +378,30 @@ pub const STATS_SCHEMA_TEXT: &str = "\
 sonopeen.RunStats.v3: periodic run statistics, little-endian, no padding, 96 bytes.
 f64 time_s; f64 kinetic_energy_j; f64 potential_energy_j; counters (as in sonopeen.Keyframe.v3).";
 
+pub const COLLISIONS_SCHEMA_TEXT_V4: &str = "\
+sonopeen.CollisionBlock.v4: the records of sonopeen.CollisionBlock.v3, 42 bytes each, in a run
+whose shot spins. The spins are not stored: at every event that is not grazing, each sphere's
+angular velocity changes by n x dv / (kappa sigma/2), with dv the change of its velocity that
+the record gives (for a wall, v after minus v before; for a pair, dv, the same for both) and n
+the unit contact normal from its centre into the surface (for a pair, from i to j), kappa
+the shot's inertia factor (I = kappa m (sigma/2)^2). FORMAT.md gives each normal.";
+
+pub const KEYFRAMES_SCHEMA_TEXT_V4: &str = "\
+sonopeen.Keyframe.v4: the records of sonopeen.Keyframe.v3, each sphere's 72 bytes followed by
+f64 spin[3], its angular velocity (rad/s): n records of 96 bytes.";
+
+pub const STATS_SCHEMA_TEXT_V4: &str = "\
+sonopeen.RunStats.v4: the 96 bytes of sonopeen.RunStats.v3; kinetic_energy_j is translational.";
+
+/// The schema descriptions of a format version (3 or 4), in channel order.
+pub fn schema_texts(version: u32) -> [&'static str; 3] {
+    if version >= 4 {
+        [COLLISIONS_SCHEMA_TEXT_V4, KEYFRAMES_SCHEMA_TEXT_V4, STATS_SCHEMA_TEXT_V4]
+    } else {
+        [COLLISIONS_SCHEMA_TEXT, KEYFRAMES_SCHEMA_TEXT, STATS_SCHEMA_TEXT]
+    }
+}
+
 /// Appends a collision block message: u64 count, then the records.
 pub fn encode_block(records: &[CollisionRecord], out: &mut Vec<u8>) {
     out.extend_from_slice(&(records.len() as u64).to_le_bytes());
@@ -404,33 +445,46 @@ pub fn decode_block(data: &[u8]) -> Result<impl ExactSizeIterator<Item = Collisi
     Ok(data[8..].chunks_exact(COLLISION_RECORD_LEN).map(bytemuck::pod_read_unaligned))
 }
 
-/// Encodes a keyframe message.
-pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState]) -> Vec<u8> {
+/// Encodes a keyframe message of format `version` (with the spins from version 4).
+pub fn encode_keyframe(time_s: f64, counters: &Counters, spheres: &[LazyState], version: u32) -> Vec<u8> {
     let header = KeyframeHeader { time_s, counters: counters.into(), spheres: spheres.len() as u64 };
-    let mut out =
-        Vec::with_capacity(std::mem::size_of::<KeyframeHeader>() + SPHERE_RECORD_LEN * spheres.len());
+    let len = if version >= 4 { SPINNING_SPHERE_RECORD_LEN } else { SPHERE_RECORD_LEN };
+    let mut out = Vec::with_capacity(std::mem::size_of::<KeyframeHeader>() + len * spheres.len());
     out.extend_from_slice(bytemuck::bytes_of(&header));
     for s in spheres {
-        out.extend_from_slice(bytemuck::bytes_of(&SphereRecord::from(*s)));
+        let sphere = SphereRecord::from(*s);
+        if version >= 4 {
+            out.extend_from_slice(bytemuck::bytes_of(&SpinningSphereRecord { sphere, spin: s.spin }));
+        } else {
+            out.extend_from_slice(bytemuck::bytes_of(&sphere));
+        }
     }
     out
 }
 
 /// Decodes a keyframe message of format `version`.
 pub fn decode_keyframe(data: &[u8], version: u32) -> Result<(KeyframeHeader, Vec<LazyState>), DecodeError> {
+    let len = if version >= 4 { SPINNING_SPHERE_RECORD_LEN } else { SPHERE_RECORD_LEN };
     let (size, header) = if version >= 2 {
         let size = std::mem::size_of::<KeyframeHeader>();
-        length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
+        length_prefixed(data, "keyframe", size, len)?;
         (size, bytemuck::pod_read_unaligned::<KeyframeHeader>(&data[..size]))
     } else {
         let size = std::mem::size_of::<KeyframeHeaderV1>();
-        length_prefixed(data, "keyframe", size, SPHERE_RECORD_LEN)?;
+        length_prefixed(data, "keyframe", size, len)?;
         let h: KeyframeHeaderV1 = bytemuck::pod_read_unaligned(&data[..size]);
         (size, KeyframeHeader { time_s: h.time_s, counters: h.counters.into(), spheres: h.spheres })
     };
     let spheres = data[size..]
-        .chunks_exact(SPHERE_RECORD_LEN)
-        .map(|c| LazyState::from(bytemuck::pod_read_unaligned::<SphereRecord>(c)))
+        .chunks_exact(len)
+        .map(|c| {
+            if version >= 4 {
+                let s: SpinningSphereRecord = bytemuck::pod_read_unaligned(c);
+                LazyState { spin: s.spin, ..LazyState::from(s.sphere) }
+            } else {
+                LazyState::from(bytemuck::pod_read_unaligned::<SphereRecord>(c))
+            }
+        })
         .collect();
     Ok((header, spheres))
 }
@@ -579,6 +633,7 @@ mod tests {
                 sliding: false,
                 resting: true,
                 support: None,
+                spin: [0.0; 3],
             },
             LazyState {
                 r: [-1.0, 0.0, 1e-3],
@@ -588,6 +643,7 @@ mod tests {
                 sliding: true,
                 resting: false,
                 support: None,
+                spin: [0.0; 3],
             },
         ];
         let counters = Counters {
@@ -596,7 +652,7 @@ mod tests {
             pair_virial_m2_s: 0.5,
             ..Default::default()
         };
-        let ours = encode_keyframe(2.0, &counters, &states);
+        let ours = encode_keyframe(2.0, &counters, &states, 3);
         let theirs = bincode::serialize(&Keyframe {
             time_s: 2.0,
             counters: (&counters).into(),
@@ -624,6 +680,18 @@ mod tests {
         let (header, back) = decode_keyframe(&v1, 1).unwrap();
         assert_eq!({ header.counters.collisions }, [1, 2, 3, 4, 0]);
         assert_eq!(back, states);
+        // Version 4: each sphere's record followed by its spin, as bincode writes the pair.
+        let spinning: Vec<LazyState> =
+            states.iter().enumerate().map(|(k, s)| LazyState { spin: [k as f64, -0.5, 1e3], ..*s }).collect();
+        let ours = encode_keyframe(2.0, &counters, &spinning, 4);
+        let theirs = bincode::serialize(&(
+            2.0f64,
+            CountersRecord::from(&counters),
+            spinning.iter().map(|&s| (SphereRecord::from(s), s.spin)).collect::<Vec<_>>(),
+        ))
+        .unwrap();
+        assert_eq!(ours, theirs);
+        assert_eq!(decode_keyframe(&ours, 4).unwrap().1, spinning);
         let stats = StatsRecord {
             time_s: 1.0,
             kinetic_energy_j: 2.0,

@@ -83,6 +83,8 @@ pub struct Recorder {
     block: Vec<CollisionRecord>,
     block_events: usize,
     collisions: u64,
+    /// The format version written ([`version_for`]).
+    version: u32,
     /// An error met inside the event sink, which cannot return it: reported next.
     error: Option<WriteError>,
 }
@@ -155,7 +157,9 @@ impl Recorder {
             .create(BufWriter::with_capacity(1 << 20, file))
             .map_err(mcap_err.clone())?;
         let mut metadata = BTreeMap::new();
-        metadata.insert("format_version".to_string(), FORMAT_VERSION.to_string());
+        // A run without spin stays in version 3, byte for byte.
+        let version = version_for(config);
+        metadata.insert("format_version".to_string(), version.to_string());
         metadata.insert("software_version".to_string(), format!("sonopeen {}", env!("CARGO_PKG_VERSION")));
         metadata.insert("config_toml".to_string(), sonopeen_config::to_toml(config));
         metadata.insert("keyframe_interval_s".to_string(), format!("{:e}", options.keyframe_interval_s));
@@ -193,14 +197,9 @@ impl Recorder {
             writer.attach(&attachment).map_err(mcap_err.clone())?;
         }
         let mut channels = [0u16; 3];
-        for (slot, (topic, schema, text)) in [
-            (COLLISIONS_TOPIC, COLLISIONS_SCHEMA, COLLISIONS_SCHEMA_TEXT),
-            (KEYFRAMES_TOPIC, KEYFRAMES_SCHEMA, KEYFRAMES_SCHEMA_TEXT),
-            (STATS_TOPIC, STATS_SCHEMA, STATS_SCHEMA_TEXT),
-        ]
-        .into_iter()
-        .enumerate()
-        {
+        let (names, texts) = (schemas(version), schema_texts(version));
+        for (slot, topic) in [COLLISIONS_TOPIC, KEYFRAMES_TOPIC, STATS_TOPIC].into_iter().enumerate() {
+            let (schema, text) = (names[slot], texts[slot]);
             let schema_id = writer.add_schema(schema, ENCODING, text.as_bytes()).map_err(mcap_err.clone())?;
             channels[slot] =
                 writer.add_channel(schema_id, topic, ENCODING, &BTreeMap::new()).map_err(mcap_err.clone())?;
@@ -252,6 +251,7 @@ impl Recorder {
             block_events: options.block_events,
             collisions: 0,
             error: None,
+            version,
         })
     }
 
@@ -317,7 +317,7 @@ impl Recorder {
         states: &[LazyState],
     ) -> Result<(), WriteError> {
         self.write_block()?;
-        let data = encode_keyframe(time, counters, states);
+        let data = encode_keyframe(time, counters, states, self.version);
         self.send(KEYFRAMES, nanos(time), nanos(time), data, true)
     }
 

@@ -298,12 +298,12 @@ fn bad_files_give_clear_errors_and_never_panic() {
     let path = temp("future.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
     let mut meta = std::collections::BTreeMap::new();
-    meta.insert("format_version".to_string(), "4".to_string());
+    meta.insert("format_version".to_string(), "5".to_string());
     w.write_metadata(&mcap::records::Metadata { name: "sonopeen".into(), metadata: meta }).unwrap();
     w.finish().unwrap();
     drop(w);
     let e = Recording::open(&path).err().unwrap();
-    assert!(matches!(e, RecordError::FutureVersion { found: 4, .. }), "{e}");
+    assert!(matches!(e, RecordError::FutureVersion { found: 5, .. }), "{e}");
     assert!(e.to_string().contains("upgrade sonopeen"));
 
     // A short attachment record, on which mcap 0.26's record parser panics (a slice
@@ -449,7 +449,8 @@ fn a_version_1_recording_still_reads_and_replays_exactly() {
     let out = temp("v1-repacked.mcap");
     rec.repack_to(&out, true, 3).unwrap();
     let v2 = Recording::open(&out).unwrap();
-    assert_eq!(v2.info().unwrap().format_version, sonopeen_record::layout::FORMAT_VERSION);
+    // Version 3: the format of a run without spin.
+    assert_eq!(v2.info().unwrap().format_version, 3);
     let again: Vec<_> = v2.replay().map(|e| e.unwrap()).collect();
     assert_eq!(again, replayed);
     assert_eq!(v2.keyframes().last().unwrap().unwrap().counters, last.counters);
@@ -475,7 +476,7 @@ fn a_version_2_recording_still_reads_and_replays_exactly() {
     let out = temp("v2-repacked.mcap");
     rec.repack_to(&out, true, 3).unwrap();
     let v3 = Recording::open(&out).unwrap();
-    assert_eq!(v3.info().unwrap().format_version, sonopeen_record::layout::FORMAT_VERSION);
+    assert_eq!(v3.info().unwrap().format_version, 3);
     let again: Vec<_> = v3.replay().map(|e| e.unwrap()).collect();
     assert_eq!(again, replayed);
 }
@@ -613,7 +614,7 @@ fn spheres_held_by_a_face_replay_and_resume_exactly() {
         )
         .unwrap()
     };
-    let law = sonopeen_engine::config::RestitutionLaw::Constant { c: 0.5, tangential: 1.0 };
+    let law = sonopeen_engine::config::RestitutionLaw::constant(0.5, 1.0);
     cfg.parts = vec![
         sonopeen_engine::Part::from_placed("tray", tray(), law),
         sonopeen_engine::Part::from_placed("ramp", ramp, law),
@@ -643,4 +644,61 @@ fn spheres_held_by_a_face_replay_and_resume_exactly() {
     std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
     session::resume(&cut, 0.01, &mut ()).unwrap();
     assert!(std::fs::read(&cut).unwrap() == whole, "the resumed recording differs");
+}
+
+/// Whether any sphere of a keyframe spins.
+fn spinning(k: &sonopeen_record::Keyframe) -> usize {
+    k.spheres.iter().filter(|s| s.spin.iter().any(|&w| w != 0.0)).count()
+}
+
+#[test]
+fn a_spinning_run_is_format_4_its_replay_turns_every_spin_to_the_bit_and_it_resumes_exactly() {
+    let cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n1000-rough"),
+        &["shot.count=300".into(), "run.duration_s=0.3".into(), "run.warmup_s=0.1".into()],
+    )
+    .unwrap();
+    assert!(cfg.spins());
+    let path = record(&cfg, "rough.mcap");
+    let rec = Recording::open(&path).unwrap();
+    assert_eq!(rec.info().unwrap().format_version, 4);
+    let (events, keyframes, mismatches) = replay_against_keyframes(&rec);
+    assert!(keyframes >= 6 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
+    let last = rec.keyframes().last().unwrap().unwrap();
+    assert!(spinning(&last) > 250, "{} of 300 spheres spin", spinning(&last));
+    // The replayed events carry the spins before and after.
+    assert!(events.iter().any(|e| e.spin_i_after != e.spin_i_before));
+    // Cut off and resumed, it is the uninterrupted file byte for byte.
+    let whole = std::fs::read(&path).unwrap();
+    let cut = temp("rough-cut.mcap");
+    std::fs::write(&cut, &whole[..whole.len() / 2]).unwrap();
+    session::resume(&cut, 0.01, &mut ()).unwrap();
+    assert!(std::fs::read(&cut).unwrap() == whole, "the resumed spinning run differs");
+    // And a run without friction stays in format 3.
+    let plain = record(&config("table1-n200", 0.05), "plain.mcap");
+    assert_eq!(Recording::open(&plain).unwrap().info().unwrap().format_version, 3);
+}
+
+#[test]
+fn spinning_shot_on_parts_and_held_on_faces_replays_exactly() {
+    // The tray and ramp of the held-spheres test, every surface rough: impacts on triangles
+    // (their normals from the contact point) and spheres held on faces turn the spins too.
+    let rough = sonopeen_engine::config::RestitutionLaw::rough(0.5, 0.3, 0.4);
+    let mut cfg = sonopeen_config::load(
+        sonopeen_config::Source::Preset("sec3.1-cw0.60"),
+        &["sonotrode.amplitude_m=0".into(), "run.warmup_s=0.1".into(), "run.duration_s=0.6".into()],
+    )
+    .unwrap();
+    let r = &mut cfg.restitution;
+    (r.pair, r.side_wall, r.cover, r.sonotrode) = (rough, rough, rough, rough);
+    cfg.parts = vec![sonopeen_engine::Part::from_placed("tray", tray(), rough)];
+    cfg.validate().unwrap();
+    let path = record(&cfg, "rough-tray.mcap");
+    let rec = Recording::open(&path).unwrap();
+    let (events, keyframes, mismatches) = replay_against_keyframes(&rec);
+    assert!(keyframes >= 6 && mismatches == 0, "{keyframes} keyframes, {mismatches} mismatches");
+    let on_tray =
+        events.iter().filter(|e| e.record.part() == Some(0) && e.spin_i_after != e.spin_i_before).count();
+    assert!(on_tray > 0, "impacts on the tray turn the shot");
+    assert!(events.iter().any(|e| e.record.flags & sonopeen_record::layout::FLAG_RESTING_I != 0));
 }

@@ -23,3 +23,6 @@ pub const MAX_SPHERES: u32 = 1 << 26;
 pub const MAX_CELLS: u64 = 1 << 26;
 /// Most sonotrode ramps, and the least ulps between a sphere's collisions: 2^40.
 pub(crate) const MAX_RAMPS: f64 = 1_099_511_627_776.0;
+
+/// The largest κ in I = κ m (σ/2)²: a thin hollow shell's 2/3.
+pub const MAX_INERTIA_FACTOR: f64 = 2.0 / 3.0;

@@ -26,6 +26,20 @@ pub(crate) use limits::MAX_RAMPS;
 pub use limits::*;
 pub use part::{LengthUnit, Part};
 
+impl Config {
+    /// Whether the shot spins: some law (the pairs', a wall's, the sonotrode's or a part's)
+    /// has Walton's friction. Only then does the engine carry each sphere's angular velocity,
+    /// and every impulse turns it ([`crate::law::spin_change`]); a run without friction is
+    /// the paper's minimal model, recorded in format version 3.
+    pub fn spins(&self) -> bool {
+        let r = &self.restitution;
+        [r.pair, r.side_wall, r.cover, r.sonotrode]
+            .iter()
+            .chain(self.parts.iter().map(|p| &p.restitution))
+            .any(|law| law.friction().is_some())
+    }
+}
+
 /// A complete, self-contained description of one simulation.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -200,6 +214,21 @@ pub struct Shot {
     /// Material density, kg/m³ (steel: 7800). Sets the mass, hence the energies reported.
     #[serde(default = "default_density")]
     pub density_kg_m3: f64,
+    /// κ in the moment of inertia I = κ m (σ/2)²: 2/5 for solid shot (the default), up to
+    /// 2/3 for a thin hollow shell. Only a run with friction on some surface spins the shot.
+    #[serde(default = "solid_sphere", skip_serializing_if = "is_solid_sphere")]
+    pub inertia_factor: f64,
+}
+
+/// κ = 2/5: a uniform solid sphere.
+pub const SOLID_SPHERE: f64 = 0.4;
+
+fn solid_sphere() -> f64 {
+    SOLID_SPHERE
+}
+
+fn is_solid_sphere(k: &f64) -> bool {
+    *k == SOLID_SPHERE
 }
 
 fn default_density() -> f64 {
@@ -278,17 +307,23 @@ pub struct Restitution {
     pub sonotrode: RestitutionLaw,
 }
 
-/// The restitution law of one kind of surface: a normal law plus a tangential coefficient.
+/// The restitution law of one kind of surface: a normal law, and either the minimal model's
+/// tangential coefficient c_T (§2.2) or Walton's friction ([`Friction`]).
+///
+/// In TOML a law gives `tangential` (c_T, 1 when absent) or `friction` with `beta0`, never
+/// both (`LawKeys`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(try_from = "LawKeys", into = "LawKeys")]
 pub enum RestitutionLaw {
     /// A constant normal coefficient c (§3.1).
     Constant {
         /// Normal restitution, in [0, 1].
         c: f64,
-        /// Tangential restitution c_T, in [0, 1]; 1 (no tangential loss) when absent.
-        #[serde(default = "one")]
+        /// Tangential restitution c_T, in [0, 1]; 1 (no tangential loss) when absent; unused
+        /// (1) under Walton's model.
         tangential: f64,
+        /// Walton's Coulomb friction and tangential restitution at sticking, instead of c_T.
+        friction: Option<Friction>,
     },
     /// The threshold law of eq (5): c = c0 below v0, c0 (v/v0)^(−1/4) above.
     Threshold {
@@ -296,10 +331,105 @@ pub enum RestitutionLaw {
         c0: f64,
         /// Threshold normal impact speed v0, m/s.
         v0_m_s: f64,
-        /// Tangential restitution c_T, in [0, 1]; 1 when absent.
-        #[serde(default = "one")]
+        /// Tangential restitution c_T, in [0, 1]; 1 when absent; unused (1) under Walton's
+        /// model.
         tangential: f64,
+        /// Walton's friction, instead of c_T.
+        friction: Option<Friction>,
     },
+}
+
+/// The tangential part of Walton's rough-sphere model (Walton, in *Particulate Two-Phase
+/// Flow*, 1993; Luding et al., PRE 58, 3416 (1998)): a Coulomb friction coefficient μ and the
+/// tangential restitution β₀ of a sticking contact. The law itself is
+/// [`crate::law::walton_beta`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Friction {
+    /// Coulomb friction coefficient μ ≥ 0 (TOML `friction`).
+    pub mu: f64,
+    /// Tangential restitution at sticking β₀, in [−1, 1]: −1 smooth, +1 perfectly rough
+    /// (TOML `beta0`).
+    pub beta0: f64,
+}
+
+/// A restitution law as TOML writes it: the keys of both tangential models, so that giving
+/// both is an error that names them, and a law without friction writes exactly the keys it
+/// always wrote.
+#[derive(Serialize, Deserialize)]
+#[serde(tag = "law", rename_all = "snake_case", deny_unknown_fields)]
+enum LawKeys {
+    Constant {
+        c: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tangential: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        beta0: Option<f64>,
+    },
+    Threshold {
+        c0: f64,
+        v0_m_s: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        tangential: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<f64>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        beta0: Option<f64>,
+    },
+}
+
+/// The tangential model of a law's keys: c_T, or Walton's friction.
+fn tangential_keys(
+    tangential: Option<f64>,
+    friction: Option<f64>,
+    beta0: Option<f64>,
+) -> Result<(f64, Option<Friction>), String> {
+    match (tangential, friction, beta0) {
+        (Some(_), Some(_), _) | (Some(_), _, Some(_)) => Err(
+            "`tangential` (the minimal model's c_T) and `friction`/`beta0` (Walton's model) are both given; give one of them"
+                .into(),
+        ),
+        (t, None, None) => Ok((t.unwrap_or(1.0), None)),
+        (None, Some(mu), Some(beta0)) => Ok((1.0, Some(Friction { mu, beta0 }))),
+        (None, Some(_), None) => Err("`friction` needs `beta0`, the tangential restitution at sticking, in [-1, 1]".into()),
+        (None, None, Some(_)) => Err("`beta0` needs `friction`, the Coulomb friction coefficient".into()),
+    }
+}
+
+impl TryFrom<LawKeys> for RestitutionLaw {
+    type Error = String;
+    fn try_from(k: LawKeys) -> Result<Self, String> {
+        Ok(match k {
+            LawKeys::Constant { c, tangential, friction, beta0 } => {
+                let (tangential, friction) = tangential_keys(tangential, friction, beta0)?;
+                RestitutionLaw::Constant { c, tangential, friction }
+            }
+            LawKeys::Threshold { c0, v0_m_s, tangential, friction, beta0 } => {
+                let (tangential, friction) = tangential_keys(tangential, friction, beta0)?;
+                RestitutionLaw::Threshold { c0, v0_m_s, tangential, friction }
+            }
+        })
+    }
+}
+
+impl From<RestitutionLaw> for LawKeys {
+    fn from(law: RestitutionLaw) -> LawKeys {
+        let keys = |tangential: f64, friction: Option<Friction>| match friction {
+            None => (Some(tangential), None, None),
+            Some(f) => (None, Some(f.mu), Some(f.beta0)),
+        };
+        match law {
+            RestitutionLaw::Constant { c, tangential, friction } => {
+                let (tangential, friction, beta0) = keys(tangential, friction);
+                LawKeys::Constant { c, tangential, friction, beta0 }
+            }
+            RestitutionLaw::Threshold { c0, v0_m_s, tangential, friction } => {
+                let (tangential, friction, beta0) = keys(tangential, friction);
+                LawKeys::Threshold { c0, v0_m_s, tangential, friction, beta0 }
+            }
+        }
+    }
 }
 
 fn one() -> f64 {
@@ -308,7 +438,17 @@ fn one() -> f64 {
 
 impl RestitutionLaw {
     /// A perfectly elastic, smooth surface.
-    pub const ELASTIC: RestitutionLaw = RestitutionLaw::Constant { c: 1.0, tangential: 1.0 };
+    pub const ELASTIC: RestitutionLaw = RestitutionLaw::Constant { c: 1.0, tangential: 1.0, friction: None };
+
+    /// A constant normal coefficient c with the minimal model's c_T.
+    pub const fn constant(c: f64, tangential: f64) -> RestitutionLaw {
+        RestitutionLaw::Constant { c, tangential, friction: None }
+    }
+
+    /// A constant normal coefficient c with Walton's friction μ and β₀.
+    pub const fn rough(c: f64, mu: f64, beta0: f64) -> RestitutionLaw {
+        RestitutionLaw::Constant { c, tangential: 1.0, friction: Some(Friction { mu, beta0 }) }
+    }
 
     /// Normal restitution for a normal impact speed `v_n` ≥ 0, eq (5):
     ///
@@ -323,6 +463,16 @@ impl RestitutionLaw {
                 } else {
                     c0 * (v0_m_s / v_n).sqrt().sqrt()
                 }
+            }
+        }
+    }
+
+    /// Walton's friction, if the law has it instead of c_T.
+    #[inline]
+    pub fn friction(&self) -> Option<Friction> {
+        match *self {
+            RestitutionLaw::Constant { friction, .. } | RestitutionLaw::Threshold { friction, .. } => {
+                friction
             }
         }
     }

@@ -5,7 +5,7 @@
 //! give (`holds.rs`), and each event reported to the sink.
 
 use super::*;
-use crate::law::{pair_impulse, wall_rule};
+use crate::law::{pair_impulse, rough_impulse, rough_wall, slip_velocity, spin_change, wall_rule};
 use crate::surfaces::{Capture, LawId, SurfaceId};
 
 impl Simulation {
@@ -37,12 +37,9 @@ impl Simulation {
             return;
         }
         let regularised = self.regularise(t, i, Some(j));
-        let (c, ct) = if regularised {
-            (1.0, 1.0)
-        } else {
-            let law = self.surfaces.laws.of(LawId::PAIR);
-            (law.normal(un), law.tangential())
-        };
+        let law = self.surfaces.laws.of(LawId::PAIR);
+        let (c, ct, friction) =
+            if regularised { (1.0, 1.0, None) } else { (law.normal(un), law.tangential(), law.friction()) };
         // A sphere the floor holds moves horizontally only: the floor takes the vertical
         // part of the impulse on it (its reaction, simultaneous with the collision). The
         // normal impulse P n then has the effective inverse mass (w_i + w_j)/m, w = 1 for a
@@ -83,10 +80,31 @@ impl Simulation {
         } else {
             0.5 * (1.0 + c) * un
         };
-        let dv = pair_impulse(u, n, un, normal, ct);
+        let dv = match friction {
+            // Walton's model (crate::law): the slip of the contact points, u + a (ω_i + ω_j) × n̂,
+            // with the pair's tangential factor κ/(2(1 + κ)).
+            Some(_) if !self.spin.is_empty() => {
+                let (wi, wj) = (self.spin[i], self.spin[j]);
+                let w = [wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2]];
+                let gt = slip_velocity(u, [0.0; 3], w, n, self.half_sigma);
+                rough_impulse(n, normal, gt, self.kappa / (2.0 * (1.0 + self.kappa)), friction)
+            }
+            _ => pair_impulse(u, n, un, normal, ct),
+        };
         for a in 0..3 {
             self.p[i].v[a] += dv[a];
             self.p[j].v[a] -= dv[a];
+        }
+        if !self.spin.is_empty() {
+            // The same Δω for both: each one's angular momentum about the contact point is
+            // conserved (crate::law::spin_change), and they take opposite impulses there from
+            // opposite sides.
+            let dw = spin_change(n, dv, self.kappa, self.half_sigma);
+            for k in [i, j] {
+                for a in 0..3 {
+                    self.spin[k][a] += dw[a];
+                }
+            }
         }
         for (k, h, m) in [(i, held[0], normals[0]), (j, held[1], normals[1])] {
             if h {
@@ -207,9 +225,23 @@ impl Simulation {
         // The surface's own law decides whether a face can hold: a perfectly elastic face
         // never collapses a sphere's hops, however the TC model treats this one.
         let normal = law.normal(vn);
-        let (c, ct) = if regularised { (1.0, 1.0) } else { (normal, law.tangential()) };
+        let (c, ct, friction) =
+            if regularised { (1.0, 1.0, None) } else { (normal, law.tangential(), law.friction()) };
         let n = contact.normal;
-        let mut v = wall_rule(v0, n, vn, c, ct);
+        let mut v = match friction {
+            Some(_) if !self.spin.is_empty() => rough_wall(
+                v0,
+                self.spin[i],
+                n,
+                contact.velocity,
+                vn,
+                c,
+                friction,
+                self.kappa,
+                self.half_sigma,
+            ),
+            _ => wall_rule(v0, n, vn, c, ct),
+        };
         let was_resting = self.resting[i];
         if was_resting {
             v = self.support_reaction(i, v);
@@ -317,6 +349,14 @@ impl Simulation {
     ) {
         let i = e.i;
         let t = e.t;
+        if !self.spin.is_empty() {
+            // The impulse at the contact point turns the sphere (crate::law::spin_change), on
+            // the velocity change as recorded, so that a replay turns it to the bit.
+            let dw = spin_change(contact.normal, sub(self.p[i].v, e.vi0), self.kappa, self.half_sigma);
+            for a in 0..3 {
+                self.spin[i][a] += dw[a];
+            }
+        }
         let knocked_off = self.sliding[i] && !contact.keeps_slide;
         if knocked_off {
             self.set_sliding(i, false);

@@ -116,6 +116,10 @@ pub struct LazyState {
     /// triangle it was captured on, whose plane and slope it moves on.
     #[serde(default)]
     pub support: Option<[u32; 2]>,
+    /// Angular velocity ω, rad/s: constant between events; zero, and not carried, in a run
+    /// without friction ([`Config::spins`]).
+    #[serde(default)]
+    pub spin: [f64; 3],
 }
 
 /// Running totals, reset by [`Simulation::reset_counters`].
@@ -352,6 +356,11 @@ pub struct Simulation {
     held_on: Vec<u32>,
     /// Radius of the circle the centres of sliding spheres run on, R − σ/2 (0 in a box).
     rw: f64,
+    /// Each sphere's angular velocity, rad/s, in a run that spins ([`Config::spins`]); empty
+    /// otherwise, so that the paper's minimal model carries nothing it does not use.
+    spin: Vec<[f64; 3]>,
+    /// κ in the moment of inertia I = κ m (σ/2)².
+    kappa: f64,
     ucell: Vec<[i32; 3]>,
     last: Vec<f64>,
     slot: Vec<Slot>,
@@ -406,6 +415,7 @@ impl Simulation {
                 sliding: false,
                 resting: false,
                 support: None,
+                spin: [0.0; 3],
             })
             .collect();
         Ok(Self::build(config, 0.0, &states))
@@ -533,6 +543,8 @@ impl Simulation {
             floor_holds,
             faces_hold,
             rw,
+            spin: if config.spins() { states.iter().map(|s| s.spin).collect() } else { Vec::new() },
+            kappa: config.shot.inertia_factor,
             ucell: Vec::with_capacity(n),
             last: Vec::with_capacity(n),
             slot: vec![
@@ -742,9 +754,26 @@ impl Simulation {
                     sliding: self.sliding[i],
                     resting: self.resting[i],
                     support,
+                    spin: self.spin.get(i).copied().unwrap_or([0.0; 3]),
                 }
             })
             .collect()
+    }
+
+    /// Sphere i's angular velocity, rad/s (zero in a run without friction).
+    pub fn spin(&self, i: usize) -> [f64; 3] {
+        self.spin.get(self.pos[i] as usize).copied().unwrap_or([0.0; 3])
+    }
+
+    /// Whether the shot spins ([`Config::spins`]).
+    pub fn spins(&self) -> bool {
+        !self.spin.is_empty()
+    }
+
+    /// Total rotational kinetic energy, J: Σ ½ I ω², I = κ m (σ/2)².
+    pub fn rotational_energy(&self) -> f64 {
+        let inertia = self.kappa * self.mass() * self.half_sigma * self.half_sigma;
+        self.spin.iter().map(|w| 0.5 * inertia * dot(*w, *w)).sum()
     }
 
     /// Total kinetic energy at the current time, J: Σ ½ m v².

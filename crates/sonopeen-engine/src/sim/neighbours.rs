@@ -117,6 +117,9 @@ impl Simulation {
         permute(&mut self.held_on, &order);
         permute(&mut self.ucell, &order);
         permute(&mut self.last, &order);
+        if !self.spin.is_empty() {
+            permute(&mut self.spin, &order);
+        }
         permute(&mut self.slot, &order);
         permute(&mut self.id, &order);
         for s in &mut self.slot {

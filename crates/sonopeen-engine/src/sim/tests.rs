@@ -5,15 +5,15 @@ use super::*;
 use crate::config::*;
 
 fn chamber(n: u32, side_wall: f64, amplitude_m: f64) -> Config {
-    let steel = RestitutionLaw::Constant { c: 0.91, tangential: 5.0 / 7.0 };
+    let steel = RestitutionLaw::constant(0.91, 5.0 / 7.0);
     Config {
         domain: Domain::Chamber { radius_m: 0.02, height_m: 0.03 },
-        shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0 },
+        shot: Shot { count: n, diameter_m: 0.003, density_kg_m3: 7800.0, inertia_factor: 0.4 },
         gravity: Gravity::default(),
         sonotrode: Sonotrode { amplitude_m, ..Sonotrode::default() },
         restitution: Restitution {
             pair: steel,
-            side_wall: RestitutionLaw::Constant { c: side_wall, tangential: 5.0 / 7.0 },
+            side_wall: RestitutionLaw::constant(side_wall, 5.0 / 7.0),
             cover: steel,
             sonotrode: steel,
         },
@@ -133,7 +133,7 @@ fn renumbering_changes_no_event() {
     // too: a limit of the floor's hold under tangential restitution, not of renumbering.)
     let mut held = chamber(200, 0.6, 0.0);
     held.domain = Domain::Chamber { radius_m: 0.035, height_m: 0.04 };
-    let frictionless = |c| RestitutionLaw::Constant { c, tangential: 1.0 };
+    let frictionless = |c| RestitutionLaw::constant(c, 1.0);
     held.restitution = Restitution {
         pair: frictionless(0.91),
         side_wall: frictionless(0.6),

@@ -65,6 +65,12 @@ pub struct ReplayEvent {
     /// the centre) and the unit normal from the centre into the part; zero otherwise.
     pub contact: [f64; 3],
     pub normal: [f64; 3],
+    /// Angular velocities of spheres i and j just before the event, rad/s (zero for j at a
+    /// wall, and for both in a run without spin).
+    pub spin_i_before: [f64; 3],
+    pub spin_j_before: [f64; 3],
+    /// Angular velocity of sphere i just after, rad/s.
+    pub spin_i_after: [f64; 3],
 }
 
 impl ReplayEvent {
@@ -105,6 +111,11 @@ pub struct Replayer<'a> {
     /// σ/2: the height of the centres the floor holds.
     half_sigma: f64,
     plate: Plate,
+    /// Whether the shot spins (format version 4), its inertia factor κ, and the periodic
+    /// box's side, which a pair's contact normal needs.
+    spins: bool,
+    kappa: f64,
+    periodic_side: Option<f64>,
     /// Keyframes met after the start, with the replayed states at their time (for checks).
     on_keyframe: Option<KeyframeCheck<'a>>,
     time: f64,
@@ -131,6 +142,9 @@ impl<'a> Replayer<'a> {
             rw: rec.config.domain.centre_radius(rec.config.shot.diameter_m),
             half_sigma: 0.5 * rec.config.shot.diameter_m,
             plate: Plate::new(&rec.config.sonotrode),
+            spins: rec.config.spins(),
+            kappa: rec.config.shot.inertia_factor,
+            periodic_side: sonopeen_engine::law::periodic_side(&rec.config),
             on_keyframe: None,
             time: f64::NEG_INFINITY,
             last_keyframe: f64::NEG_INFINITY,
@@ -145,6 +159,9 @@ impl<'a> Replayer<'a> {
                 wall_velocity: 0.0,
                 contact: [0.0; 3],
                 normal: [0.0; 3],
+                spin_i_before: [0.0; 3],
+                spin_j_before: [0.0; 3],
+                spin_i_after: [0.0; 3],
             },
         }
     }
@@ -407,6 +424,35 @@ impl<'a> Replayer<'a> {
             }
             None => ([0.0; 3], [0.0; 3]),
         };
+        // The spins, turned by the impulse at the contact exactly as the engine turns them
+        // (sonopeen_engine::law::spin_change, on the recorded velocity change), about the
+        // normal from the centres as they were at the event.
+        let (spin_i_before, spin_j_before) =
+            (self.states[i].spin, if kind == EventKind::Pair { self.states[j].spin } else { [0.0; 3] });
+        let (mut spin_i, mut spin_j) = (spin_i_before, spin_j_before);
+        if self.spins && !grazing {
+            use sonopeen_engine::law::{pair_normal, side_wall_normal, spin_change};
+            let (n, dv) = match kind {
+                EventKind::Pair => (pair_normal(r_i, r_j, self.periodic_side), r.v),
+                _ => {
+                    let n = match kind {
+                        _ if part.is_some() => normal,
+                        EventKind::SideWall => side_wall_normal(r_i),
+                        EventKind::Cover => [0.0, 0.0, 1.0],
+                        _ => [0.0, 0.0, -1.0],
+                    };
+                    let dv = [r.v[0] - v_i_before[0], r.v[1] - v_i_before[1], r.v[2] - v_i_before[2]];
+                    (n, dv)
+                }
+            };
+            let dw = spin_change(n, dv, self.kappa, self.half_sigma);
+            for a in 0..3 {
+                spin_i[a] += dw[a];
+                if kind == EventKind::Pair {
+                    spin_j[a] += dw[a];
+                }
+            }
+        }
         // A sphere held after the event moves in its support's plane. Where it is captured
         // it is placed on its support exactly, as the engine places it: on the floor,
         // z = σ/2; on a face, σ/2 above the contact point along the face's normal. After a
@@ -451,6 +497,7 @@ impl<'a> Replayer<'a> {
             sliding: r.flags & FLAG_SLIDING_I != 0,
             resting: held_i,
             support: support_i,
+            spin: spin_i,
         };
         if kind == EventKind::Pair {
             let sj = &mut self.states[j];
@@ -462,6 +509,7 @@ impl<'a> Replayer<'a> {
                 sliding: r.flags & FLAG_SLIDING_J != 0,
                 resting: held_j,
                 support: support_j,
+                spin: spin_j,
             };
         }
         let wall_velocity = if kind == EventKind::Sonotrode { self.plate.motion(t).1 } else { 0.0 };
@@ -469,6 +517,7 @@ impl<'a> Replayer<'a> {
         let c = &mut self.current;
         c.record = r;
         (c.contact, c.normal) = (contact, normal);
+        (c.spin_i_before, c.spin_j_before, c.spin_i_after) = (spin_i_before, spin_j_before, spin_i);
         (c.r_i, c.r_j, c.v_i_before, c.v_j_before, c.v_i_after, c.v_j_after, c.wall_velocity) =
             (r_i, r_j, v_i_before, v_j_before, v_i_after, v_j_after, wall_velocity);
         Ok(())

@@ -489,12 +489,13 @@ impl Recording {
         slot: usize,
         data: &'d [u8],
     ) -> Result<std::borrow::Cow<'d, [u8]>, RecordError> {
-        if self.version >= FORMAT_VERSION || slot == COLLISIONS {
+        let current = version_for(&self.config);
+        if self.version >= current || slot == COLLISIONS {
             return Ok(std::borrow::Cow::Borrowed(data));
         }
         Ok(std::borrow::Cow::Owned(if slot == KEYFRAMES {
             let (h, spheres) = decode_keyframe(data, self.version).map_err(|e| self.corrupt(e))?;
-            encode_keyframe(h.time_s, &h.counters.into(), &spheres)
+            encode_keyframe(h.time_s, &h.counters.into(), &spheres, current)
         } else {
             bytemuck::bytes_of(&decode_stats(data, self.version).map_err(|e| self.corrupt(e))?).to_vec()
         }))
