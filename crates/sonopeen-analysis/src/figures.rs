@@ -91,6 +91,8 @@ pub struct Series {
     pub y: Vec<f64>,
     pub err: Option<Vec<f64>>,
     pub dashed: bool,
+    /// Points only, as circles (a measurement), instead of a line (a model).
+    pub markers: bool,
     /// Palette index (defaults to the series' position).
     pub colour: Option<usize>,
 }
@@ -131,6 +133,14 @@ fn lines<DB: DrawingBackend>(
         let pts: Vec<(f64, f64)> =
             s.x.iter().copied().zip(s.y.iter().copied()).filter(|p| p.1.is_finite()).collect();
         let style = ShapeStyle { color: colour.to_rgba(), filled: false, stroke_width: 2 };
+        if s.markers {
+            chart
+                .draw_series(pts.iter().map(|&p| Circle::new(p, 5, style)))
+                .map_err(err)?
+                .label(&s.label)
+                .legend(move |(x, y)| Circle::new((x + 12, y), 5, style));
+            continue;
+        }
         let drawn = if s.dashed {
             chart.draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style)).map_err(err)?
         } else {
@@ -197,6 +207,7 @@ pub fn radial_frequency(
             y: nr.n_per_mm2_s.clone(),
             err: Some(nr.error_per_mm2_s.clone()),
             dashed: *dashed,
+            markers: false,
             colour: Some(*colour),
         })
         .collect();
@@ -218,6 +229,7 @@ pub fn distributions(
             y: d.density.clone(),
             err: None,
             dashed: false,
+            markers: false,
             colour: None,
         })
         .collect();

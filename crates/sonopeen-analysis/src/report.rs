@@ -240,6 +240,7 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
                 y: density.clone(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: None,
             }],
             true,
@@ -259,6 +260,7 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
                 y: density.iter().map(|n| n * sphere_mm3).collect(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: None,
             }],
             true,
@@ -278,6 +280,7 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
                 y: zg.temperature(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: None,
             }],
             true,
@@ -421,6 +424,7 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
                             y: c.curve_measured.iter().map(|v| 100.0 * v).collect(),
                             err: None,
                             dashed: false,
+                            markers: false,
                             colour: Some(0),
                         },
                         Series {
@@ -432,6 +436,7 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
                             y: c.curve_avrami.iter().map(|v| 100.0 * v).collect(),
                             err: None,
                             dashed: true,
+                            markers: false,
                             colour: Some(0),
                         },
                     ],
@@ -493,6 +498,7 @@ fn write_coverage(
             y: c.curve_measured[k].iter().map(|v| 100.0 * v).collect(),
             err: None,
             dashed: false,
+            markers: false,
             colour: Some(k),
         });
         series.push(Series {
@@ -501,6 +507,7 @@ fn write_coverage(
             y: c.curve_avrami[k].iter().map(|v| 100.0 * v).collect(),
             err: None,
             dashed: true,
+            markers: false,
             colour: Some(k),
         });
     }
@@ -546,6 +553,7 @@ fn write_coverage(
                     y: rings.iter().map(|r| r.t98_measured_s.unwrap_or(f64::NAN)).collect(),
                     err: None,
                     dashed: false,
+                    markers: false,
                     colour: Some(0),
                 },
                 Series {
@@ -554,6 +562,7 @@ fn write_coverage(
                     y: rings.iter().map(|r| r.t98_avrami_s.unwrap_or(f64::NAN)).collect(),
                     err: None,
                     dashed: true,
+                    markers: false,
                     colour: Some(1),
                 },
             ],
@@ -660,6 +669,7 @@ pub fn write_overlay(
                 y: c.curve_measured[0].iter().map(|v| 100.0 * v).collect(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: Some(k),
             });
             curves.push(Series {
@@ -668,6 +678,7 @@ pub fn write_overlay(
                 y: c.curve_avrami[0].iter().map(|v| 100.0 * v).collect(),
                 err: None,
                 dashed: true,
+                markers: false,
                 colour: Some(k),
             });
             let rings = &c.regions[3..];
@@ -677,6 +688,7 @@ pub fn write_overlay(
                 y: rings.iter().map(|r| r.t98_s.unwrap_or(f64::NAN)).collect(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: Some(k),
             });
         }

@@ -204,6 +204,7 @@ pub(crate) fn rank_section(
                 y: row.points.iter().map(|p| p.1).collect(),
                 err: None,
                 dashed: false,
+                markers: false,
                 colour: Some(k),
             }
         })
