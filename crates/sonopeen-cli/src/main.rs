@@ -75,6 +75,10 @@ pub struct ViewArgs {
     /// Speed at the top of the spheres' colour scale, m/s (default: the sonotrode's peak speed).
     #[arg(long, value_name = "M/S", allow_negative_numbers = true)]
     speed_max: Option<f64>,
+    /// In a recording whose shot spins: colour the spheres by rotational energy instead of
+    /// speed (their spin marks always are).
+    #[arg(long)]
+    colour_by_rotation: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,

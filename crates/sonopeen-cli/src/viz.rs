@@ -157,15 +157,16 @@ mod with_rerun {
             (None, false, Some(url)) => Target::Connect(url.clone()),
             _ => anyhow::bail!("give one of --out FILE.rrd, --spawn and --connect"),
         };
-        if let Target::Save(out) = &target {
-            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-            }
+        if let Target::Save(out) = &target
+            && let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+        {
+            std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
         }
         let options = Options {
             fps: args.fps,
             mark_lifetime_s: args.mark_lifetime_ms * 1e-3,
             speed_max_m_s: args.speed_max,
+            colour_by_rotation: args.colour_by_rotation,
             ..Options::default()
         };
         for (flag, v) in [("--from", args.from), ("--to", args.to)] {

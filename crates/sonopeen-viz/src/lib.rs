@@ -28,9 +28,11 @@
 //! | `chamber/sonotrode/plate` | Mesh3D (static) | the sonotrode's face, moving with it |
 //! | `chamber/spheres` | Points3D (per frame; radii static) | every sphere at its true radius, coloured by speed |
 //! | `chamber/cover_impacts` | Points3D (per frame) | cover impacts of the last `mark_lifetime_s`, coloured by normal impact speed |
+//! | `chamber/spin_markers` | Points3D (per frame; radii static) | in a run whose shot spins: a mark on each sphere's surface that turns with its spin, coloured by rotational energy |
 //! | `series/impact_rate/cover` | Scalars (per frame) | cover impacts per second, over the last `rate_window_s` |
 //! | `series/impact_rate/sonotrode` | Scalars (per frame) | sonotrode impacts per second, likewise |
 //! | `series/kinetic_energy` | Scalars (per frame) | total translational kinetic energy, J |
+//! | `series/rotational_energy` | Scalars (per frame) | in a run whose shot spins: total rotational kinetic energy, J |
 //! | `series/regularised` | Scalars (per frame) | collisions made elastic by the TC model since the stream began |
 //! | `legend` | TextDocument (static) | the run, and the colour scales |
 //!
@@ -72,6 +74,8 @@ pub mod paths {
     pub const RATE_COVER: &str = "series/impact_rate/cover";
     pub const RATE_SONOTRODE: &str = "series/impact_rate/sonotrode";
     pub const KINETIC_ENERGY: &str = "series/kinetic_energy";
+    pub const SPIN_MARKERS: &str = "chamber/spin_markers";
+    pub const ROTATIONAL_ENERGY: &str = "series/rotational_energy";
     pub const REGULARISED: &str = "series/regularised";
     pub const LEGEND: &str = "legend";
 }

@@ -47,7 +47,9 @@ impl Live {
         }
         if let Some(stream) = self.stream.as_mut() {
             let states = sim.states();
-            if let Err(e) = stream.frame(t, states.iter().map(|s| (s.r, s.v))) {
+            let spins: Vec<[f64; 3]> =
+                if sim.spins() { (0..sim.len()).map(|i| sim.spin(i)).collect() } else { Vec::new() };
+            if let Err(e) = stream.frame_with_spins(t, states.iter().map(|s| (s.r, s.v)), &spins) {
                 eprintln!("warning: the Rerun stream stopped: {e}");
                 self.error = Some(e);
                 self.stream = None;

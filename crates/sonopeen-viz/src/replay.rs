@@ -34,14 +34,14 @@ pub fn convert(
 ) -> Result<ConvertStats, VizError> {
     let opts = stream.options().clone();
     let end = recording.end_time().unwrap_or(f64::INFINITY).min(window.to_s.unwrap_or(f64::INFINITY));
-    if let (Some(from), Some(to)) = (window.from_s, window.to_s) {
-        if !(to >= from) {
-            return Err(VizError::Invalid {
-                field: "to",
-                value: to.to_string(),
-                allowed: format!("a time ≥ from = {from} s"),
-            });
-        }
+    if let (Some(from), Some(to)) = (window.from_s, window.to_s)
+        && !(to >= from)
+    {
+        return Err(VizError::Invalid {
+            field: "to",
+            value: to.to_string(),
+            allowed: format!("a time ≥ from = {from} s"),
+        });
     }
     // Start early enough that the first frame's marks and rates are full.
     let lead = opts.mark_lifetime_s.max(opts.rate_window_s);
@@ -89,7 +89,13 @@ pub fn convert(
             break;
         }
         let states = replay.states_at(t);
-        stream.frame(t, states.iter().map(|s| (s.r, s.v)))?;
+        // The spins are constant between events: the replayed lazy states' are those at t.
+        let spins: Vec<[f64; 3]> = if stream.chamber().spins {
+            replay.lazy_states().iter().map(|s| s.spin).collect()
+        } else {
+            Vec::new()
+        };
+        stream.frame_with_spins(t, states.iter().map(|s| (s.r, s.v)), &spins)?;
         if k % 256 == 0 {
             progress(t, end);
         }

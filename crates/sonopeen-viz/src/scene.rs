@@ -24,6 +24,10 @@ pub struct Chamber {
     pub plate: Plate,
     /// Peak speed of the sonotrode, m/s (4 A f for the triangle wave, 2π A f for a sine).
     pub plate_peak_speed: f64,
+    /// Whether the shot spins (Walton's friction on some surface), and κ of its moment of
+    /// inertia I = κ m (σ/2)².
+    pub spins: bool,
+    pub inertia_factor: f64,
 }
 
 impl Chamber {
@@ -46,6 +50,8 @@ impl Chamber {
             count: config.shot.count as usize,
             plate: Plate::new(s),
             plate_peak_speed: peak,
+            spins: config.spins(),
+            inertia_factor: config.shot.inertia_factor,
         })
     }
 

@@ -42,6 +42,9 @@ pub struct Options {
     pub impact_speed_max_m_s: Option<f64>,
     /// Frames gathered before a batch is sent (fewer for a live stream, to keep it fresh).
     pub batch_frames: usize,
+    /// In a run whose shot spins: colour the spheres by rotational energy ½ I ω² instead
+    /// of speed.
+    pub colour_by_rotation: bool,
 }
 
 impl Default for Options {
@@ -53,6 +56,7 @@ impl Default for Options {
             speed_max_m_s: None,
             impact_speed_max_m_s: None,
             batch_frames: 250,
+            colour_by_rotation: false,
         }
     }
 }
@@ -135,6 +139,10 @@ struct Batch {
     frames: Vec<i64>,
     positions: Vec<[f32; 3]>,
     colors: Vec<u32>,
+    /// In a run that spins: the spin marks' positions and colours, and the rotational energy.
+    spin_marks: Vec<[f32; 3]>,
+    spin_colors: Vec<u32>,
+    rotational_energy: Vec<f64>,
     sonotrode_z: Vec<f32>,
     /// The cover's and the parts' impact marks shown in each frame.
     cover_marks: MarkColumns,
@@ -165,6 +173,10 @@ pub struct Stream {
     sonotrode_times: VecDeque<f64>,
     regularised: u64,
     stats: StreamStats,
+    /// In a run that spins: each sphere's spin mark, a unit vector from its centre turned
+    /// with its spin, and the time of the frame it was last turned to.
+    spin_dirs: Vec<[f64; 3]>,
+    last_spin_frame: Option<f64>,
 }
 
 impl Stream {
@@ -217,6 +229,8 @@ impl Stream {
             sonotrode_times: VecDeque::new(),
             regularised: 0,
             stats: StreamStats::default(),
+            spin_dirs: Vec::new(),
+            last_spin_frame: None,
         };
         stream.log_static(config)?;
         Ok(stream)
@@ -292,6 +306,18 @@ impl Stream {
             &Points3D::update_fields().with_radii([(0.2 * c.diameter) as f32]),
         )?;
         rec.log_static(paths::SPHERES, &Points3D::update_fields().with_radii([(0.5 * c.diameter) as f32]))?;
+        if c.spins {
+            rec.log_static(
+                paths::SPIN_MARKERS,
+                &Points3D::update_fields().with_radii([(0.15 * c.diameter) as f32]),
+            )?;
+            rec.log_static(
+                paths::ROTATIONAL_ENERGY,
+                &SeriesLines::new()
+                    .with_names(["rotational energy / J"])
+                    .with_colors([Color::from_rgb(200, 160, 40)]),
+            )?;
+        }
         rec.log_static(
             paths::COVER_IMPACTS,
             &Points3D::update_fields().with_radii([(0.3 * c.diameter) as f32]),
@@ -375,10 +401,10 @@ impl Stream {
             EventKind::Part => {
                 if let Some((part, triangle, at)) = e.part {
                     self.stats.part_impacts += 1;
-                    if let Some(p) = self.parts.get_mut(part as usize) {
-                        if let Some(c) = p.impacts.get_mut(triangle as usize) {
-                            *c += 1.0;
-                        }
+                    if let Some(p) = self.parts.get_mut(part as usize)
+                        && let Some(c) = p.impacts.get_mut(triangle as usize)
+                    {
+                        *c += 1.0;
                     }
                     let at = [at[0] as f32, at[1] as f32, at[2] as f32];
                     self.part_marks.push_back((e.time, at, inferno(e.normal_speed / self.impact_speed_max)));
@@ -394,14 +420,53 @@ impl Stream {
     where
         I: IntoIterator<Item = ([f64; 3], [f64; 3])>,
     {
+        self.frame_with_spins(t, states, &[])
+    }
+
+    /// [`Stream::frame`] with every sphere's angular velocity (rad/s), in a run whose shot
+    /// spins: each sphere carries a mark on its surface that turns with its spin (turned
+    /// from frame to frame by |ω| Δt about ω at the frame, exact where no collision falls
+    /// between two frames), coloured by rotational energy ½ I ω² on viridis, 0 to the energy
+    /// of a sphere rolling at the colour scale's top speed (½ κ m v²).
+    pub fn frame_with_spins<I>(&mut self, t: f64, states: I, spins: &[[f64; 3]]) -> Result<(), VizError>
+    where
+        I: IntoIterator<Item = ([f64; 3], [f64; 3])>,
+    {
+        let a = 0.5 * self.chamber.diameter;
+        let inertia = self.chamber.inertia_factor * self.chamber.mass * a * a;
+        let e_max = 0.5 * self.chamber.inertia_factor * self.chamber.mass * self.speed_max * self.speed_max;
+        let dt = self.last_spin_frame.map_or(0.0, |t0| t - t0);
+        if !spins.is_empty() {
+            self.last_spin_frame = Some(t);
+            self.spin_dirs.resize(spins.len(), [1.0, 0.0, 0.0]);
+        }
         let b = &mut self.batch;
         let mut v2 = 0.0;
+        let mut rotational = 0.0;
         let before = b.positions.len();
-        for (r, v) in states {
+        for (k, (r, v)) in states.into_iter().enumerate() {
             let s2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             v2 += s2;
             b.positions.push([r[0] as f32, r[1] as f32, r[2] as f32]);
-            b.colors.push(viridis(s2.sqrt() / self.speed_max));
+            let Some(&w) = spins.get(k) else {
+                b.colors.push(viridis(s2.sqrt() / self.speed_max));
+                continue;
+            };
+            let e = 0.5 * inertia * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+            rotational += e;
+            let colour = viridis(e / e_max);
+            b.colors.push(if self.options.colour_by_rotation {
+                colour
+            } else {
+                viridis(s2.sqrt() / self.speed_max)
+            });
+            let d = rotate(self.spin_dirs[k], w, dt);
+            self.spin_dirs[k] = d;
+            b.spin_marks.push([(r[0] + a * d[0]) as f32, (r[1] + a * d[1]) as f32, (r[2] + a * d[2]) as f32]);
+            b.spin_colors.push(colour);
+        }
+        if !spins.is_empty() {
+            b.rotational_energy.push(rotational);
         }
         let n = b.positions.len() - before;
         if self.stats.frames == 0 {
@@ -460,6 +525,22 @@ impl Stream {
                 .columns(std::iter::repeat_n(per_frame, n))?,
         )?;
         rec.send_columns(paths::COVER_IMPACTS, timelines(), b.cover_marks.columns()?)?;
+        if !b.rotational_energy.is_empty() {
+            let per = b.spin_marks.len() / n;
+            rec.send_columns(
+                paths::SPIN_MARKERS,
+                timelines(),
+                Points3D::update_fields()
+                    .with_positions(b.spin_marks)
+                    .with_colors(b.spin_colors.into_iter().map(Color::from_u32))
+                    .columns(std::iter::repeat_n(per, n))?,
+            )?;
+            rec.send_columns(
+                paths::ROTATIONAL_ENERGY,
+                timelines(),
+                Scalars::update_fields().with_scalars(b.rotational_energy).columns_of_unit_batches()?,
+            )?;
+        }
         rec.send_columns(
             paths::SONOTRODE,
             timelines(),
@@ -510,6 +591,19 @@ impl Stream {
     pub fn stats(&self) -> &StreamStats {
         &self.stats
     }
+}
+
+/// Direction d turned by the rotation of angle |ω| dt about ω (Rodrigues' formula).
+fn rotate(d: [f64; 3], w: [f64; 3], dt: f64) -> [f64; 3] {
+    let speed = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+    if speed == 0.0 || dt == 0.0 {
+        return d;
+    }
+    let k = w.map(|x| x / speed);
+    let (s, c) = (speed * dt).sin_cos();
+    let kd = k[0] * d[0] + k[1] * d[1] + k[2] * d[2];
+    let kxd = [k[1] * d[2] - k[2] * d[1], k[2] * d[0] - k[0] * d[2], k[0] * d[1] - k[1] * d[0]];
+    [0, 1, 2].map(|a| d[a] * c + kxd[a] * s + k[a] * kd * (1.0 - c))
 }
 
 /// Impact marks, frame by frame: all positions and colours, and how many each frame has.

@@ -23,14 +23,14 @@ pub fn find_viewer() -> Option<PathBuf> {
 pub(crate) fn spawn_options() -> Result<rerun::SpawnOptions, VizError> {
     let path = find_viewer()
         .ok_or(VizError::ViewerNotFound { executable: "rerun".into(), version: RERUN_VERSION })?;
-    if let Some(found) = viewer_version(&path) {
-        if !found.contains(RERUN_VERSION) {
-            eprintln!(
-                "warning: the Rerun viewer at {} is `{found}`, this build streams with Rerun {RERUN_VERSION}; if the \
-                 viewer misreads the stream, install the matching one with `pip install rerun-sdk=={RERUN_VERSION}`",
-                path.display()
-            );
-        }
+    if let Some(found) = viewer_version(&path)
+        && !found.contains(RERUN_VERSION)
+    {
+        eprintln!(
+            "warning: the Rerun viewer at {} is `{found}`, this build streams with Rerun {RERUN_VERSION}; if the \
+             viewer misreads the stream, install the matching one with `pip install rerun-sdk=={RERUN_VERSION}`",
+            path.display()
+        );
     }
     Ok(rerun::SpawnOptions {
         executable_path: Some(path.to_string_lossy().into_owned()),

@@ -39,6 +39,8 @@ struct Decoded {
     spheres: BTreeMap<i64, Vec<[f32; 3]>>,
     /// Number of cover marks per frame number.
     marks: BTreeMap<i64, usize>,
+    /// Spin marks' positions per frame number (a run that spins).
+    spin_marks: BTreeMap<i64, Vec<[f32; 3]>>,
     blueprint_messages: usize,
 }
 
@@ -59,7 +61,7 @@ fn decode(path: &Path) -> Decoded {
             continue;
         }
         *d.rows.entry(entity.clone()).or_default() += chunk.num_rows();
-        if entity == paths::SPHERES || entity == paths::COVER_IMPACTS {
+        if entity == paths::SPHERES || entity == paths::COVER_IMPACTS || entity == paths::SPIN_MARKERS {
             let frames =
                 chunk.timelines().get(&paths::FRAME.into()).expect("a frame timeline").times_raw().to_vec();
             let positions: Vec<Vec<[f32; 3]>> = chunk
@@ -70,6 +72,8 @@ fn decode(path: &Path) -> Decoded {
             for (f, p) in frames.into_iter().zip(positions) {
                 if entity == paths::SPHERES {
                     d.spheres.insert(f, p);
+                } else if entity == paths::SPIN_MARKERS {
+                    d.spin_marks.insert(f, p);
                 } else {
                     d.marks.insert(f, p.len());
                 }
@@ -297,4 +301,70 @@ fn a_part_is_a_coloured_mesh_with_its_impacts_marked() {
     // Recoloured once per batch of 100 frames (301 frames: 4 batches).
     assert_eq!(d.rows.get(&mesh), Some(&4), "{:?}", d.rows);
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn spinning_shot_shows_marks_that_turn_with_it_and_its_rotational_energy() {
+    let dir = dir("spin");
+    let mcap = dir.join("rough.mcap");
+    let config = sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n1000-rough"),
+        &["shot.count=200".into(), "run.warmup_s=0.05".into(), "run.duration_s=0.15".into()],
+    )
+    .unwrap();
+    session::record(&config, &mcap, &RecorderOptions::default(), 0.01, &mut ()).unwrap();
+    let recording = Recording::open(&mcap).unwrap();
+    let rrd = dir.join("rough.rrd");
+    let options = Options { fps: 1000.0, colour_by_rotation: true, ..Options::default() };
+    let stream = Stream::open(&Target::Save(rrd.clone()), recording.config(), "rough", options).unwrap();
+    let stats = convert(&recording, stream, Window::default(), &mut |_, _| {}).unwrap();
+    assert_eq!(stats.stream.frames, 201);
+    let d = decode(&rrd);
+    for entity in [paths::SPIN_MARKERS, paths::ROTATIONAL_ENERGY] {
+        assert_eq!(d.rows.get(entity), Some(&201), "rows of {entity}: {:?}", d.rows);
+        assert!(d.statics.contains_key(entity), "no static {entity}");
+    }
+    // Each mark lies on its sphere's surface, and a spinning sphere's mark moves round it
+    // between frames.
+    let a = 0.5 * config.shot.diameter_m;
+    let (mut turned, mut checked) = (0, 0);
+    for (k, marks) in &d.spin_marks {
+        let spheres = &d.spheres[k];
+        assert_eq!(marks.len(), spheres.len());
+        for (m, c) in marks.iter().zip(spheres) {
+            let r = ((m[0] - c[0]).powi(2) + (m[1] - c[1]).powi(2) + (m[2] - c[2]).powi(2)).sqrt() as f64;
+            assert!((r - a).abs() < 1e-6, "frame {k}: a mark {r} m from its centre");
+            checked += 1;
+        }
+        if let Some(prev) = d.spin_marks.get(&(k - 1)) {
+            let prev_c = &d.spheres[&(k - 1)];
+            turned += marks
+                .iter()
+                .zip(spheres)
+                .zip(prev.iter().zip(prev_c))
+                .filter(|((m, c), (pm, pc))| (0..3).any(|x| ((m[x] - c[x]) - (pm[x] - pc[x])).abs() > 1e-6))
+                .count();
+        }
+    }
+    assert_eq!(checked, 201 * 200);
+    assert!(turned > 10_000, "{turned} marks turned between frames");
+    // A run without friction logs neither.
+    let plain = dir.join("plain.rrd");
+    let mcap_plain = dir.join("plain.mcap");
+    session::record(&config_plain(), &mcap_plain, &RecorderOptions::default(), 0.01, &mut ()).unwrap();
+    let rec_plain = Recording::open(&mcap_plain).unwrap();
+    let stream =
+        Stream::open(&Target::Save(plain.clone()), rec_plain.config(), "plain", Options::default()).unwrap();
+    convert(&rec_plain, stream, Window::default(), &mut |_, _| {}).unwrap();
+    let d = decode(&plain);
+    assert!(!d.rows.contains_key(paths::SPIN_MARKERS) && !d.statics.contains_key(paths::SPIN_MARKERS));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn config_plain() -> sonopeen_engine::Config {
+    sonopeen_config::load(
+        sonopeen_config::Source::Preset("table1-n200"),
+        &["run.warmup_s=0.05".into(), "run.duration_s=0.05".into()],
+    )
+    .unwrap()
 }
