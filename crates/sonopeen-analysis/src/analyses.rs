@@ -97,7 +97,14 @@ pub struct Analysis {
     /// Coverage, dose and uniformity on the cover (the sample) and on the sonotrode.
     pub coverage_cover: crate::coverage::SurfaceCoverage,
     pub coverage_sonotrode: crate::coverage::SurfaceCoverage,
+    /// In a recording whose shot spins: the spin distribution, the temperature profiles and
+    /// the dissipation split ([`crate::spin`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub spin: Option<crate::spin::SpinAnalysis>,
 }
+
+/// Interval of the spin analysis's samples of every sphere, s.
+pub const SPIN_SAMPLE_S: f64 = 0.01;
 
 /// How an analysis shares the work between threads.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -546,6 +553,13 @@ pub fn analyse_with(
     }
     nr_cover.finish();
     nr_sonotrode.finish();
+    // Spinning shot: one more pass over the replay (sampled states and every impulse).
+    let spin = if cfg.spins() {
+        progress("spin", w.to);
+        Some(crate::spin::analyse(rec, w, SPIN_SAMPLE_S, options.field_bin_m)?)
+    } else {
+        None
+    };
     let snapshot_time_s = options.snapshot_s.unwrap_or(w.to).min(w.to);
     let snap = rec.states_at(&[snapshot_time_s])?;
     let snapshot_r_m = snap[0].iter().map(|s| (s.r[0] * s.r[0] + s.r[1] * s.r[1]).sqrt()).collect();
@@ -573,6 +587,7 @@ pub fn analyse_with(
         section,
         coverage_cover,
         coverage_sonotrode,
+        spin,
     })
 }
 

@@ -33,6 +33,7 @@ pub mod part_coverage;
 pub mod parts;
 pub mod report;
 pub mod section;
+pub mod spin;
 pub mod tables;
 
 pub use analyses::{Analysis, Headline, Options, Parallelism, analyse, analyse_with};

@@ -103,6 +103,12 @@ pub fn tables(a: &Analysis) -> Result<Vec<(String, DataFrame)>, AnalysisError> {
         out.push((format!("dose_map_{w}"), c.dose_table()?));
         out.push((format!("impact_energy_{w}"), dist_frame("normal_energy_mj", &c.energy_mj)?));
     }
+    if let Some(s) = &a.spin {
+        out.push(("spin_distribution".to_string(), dist_frame("spin_rad_s", &s.spin)?));
+        out.push(("spin_profile_z".to_string(), s.profile_z()?));
+        out.push(("spin_profile_r".to_string(), s.profile_r()?));
+        out.push(("dissipation".to_string(), s.dissipation_table()?));
+    }
     for part in &a.parts {
         out.push((format!("part_{}_triangles", part.name), part.table()?));
         out.push((format!("part_{}_v_normal", part.name), dist_frame("v_normal_m_s", &part.v_normal)?));
@@ -129,12 +135,27 @@ fn check_part_names(a: &Analysis) -> Result<(), AnalysisError> {
 /// The summary of one recording's analysis (`summary.json`): its label, the headline
 /// numbers, the materials and the coverage of the cover and the sonotrode.
 pub fn summary(a: &Analysis, label: &str) -> serde_json::Value {
-    serde_json::json!({
+    let mut out = serde_json::json!({
         "label": label,
         "headline": a.headline(),
         "materials": a.options.materials,
         "coverage": { "cover": &a.coverage_cover, "sonotrode": &a.coverage_sonotrode },
-    })
+    });
+    if let Some(s) = &a.spin {
+        let d = &s.dissipation;
+        out["spin"] = serde_json::json!({
+            "t_rot_over_t_tr": s.overall_ratio(),
+            "mean_spin_rad_s": s.spin.mean,
+            "dissipated_j": d.total_j(),
+            "dissipated_normal_j": d.normal_j,
+            "dissipated_sliding_j": d.sliding_j,
+            "dissipated_sticking_j": d.sticking_j,
+            "dissipated_minimal_model_j": d.minimal_j,
+            "impulses": d.impulses,
+            "sliding_impulses": d.sliding_impulses,
+        });
+    }
+    out
 }
 
 /// Writes everything about one recording into `dir`: [`write_tables`] and then
@@ -220,6 +241,9 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
         &mut files,
         "v_z",
     )?;
+    if let Some(s) = &a.spin {
+        spin_figures(s, label, &p, &mut files)?;
+    }
     // Profiles along z.
     let zg = &a.z_profile;
     let z_mm: Vec<f64> = zg.z_edges_m.windows(2).map(|e| 1e3 * 0.5 * (e[0] + e[1])).collect();
@@ -733,4 +757,64 @@ pub fn write_overlay_summary(runs: &[(String, &Analysis)], dir: &Path) -> Result
     std::fs::write(&json, serde_json::to_string_pretty(&summary).expect("serialisable") + "\n")
         .map_err(|e| AnalysisError::Write { path: json.clone(), why: e.to_string() })?;
     Ok(json)
+}
+
+/// The spin figures of a recording whose shot spins: the distribution of |ω|, and T_rot/T_tr
+/// over height and over radius.
+fn spin_figures(
+    s: &crate::spin::SpinAnalysis,
+    label: &str,
+    p: &dyn Fn(&str) -> PathBuf,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), AnalysisError> {
+    let line = |name: &str, x: Vec<f64>, y: Vec<f64>| Series {
+        label: name.into(),
+        x,
+        y,
+        err: None,
+        dashed: false,
+        markers: false,
+        colour: None,
+    };
+    fig(
+        figures::line_chart(
+            &p("spin_distribution"),
+            &format!("Spin of the shot ({label})"),
+            "|ω| (rad/s)",
+            "probability density (s/rad)",
+            &[line("all spheres, sampled every 10 ms", s.spin.centres(), s.spin.density.clone())],
+            true,
+        ),
+        files,
+        "spin distribution",
+    )?;
+    for (stem, what, df, x) in [
+        ("spin_ratio_z", "height z (mm)", s.profile_z()?, "z_mm"),
+        ("spin_ratio_r", "distance from the axis r (mm)", s.profile_r()?, "r_mm"),
+    ] {
+        let col = |name: &str| -> Result<Vec<f64>, AnalysisError> {
+            Ok(df.column(name)?.f64()?.iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+        };
+        let samples = col("samples")?;
+        // Bins with fewer than 100 samples are left out: their temperatures are noise.
+        let keep: Vec<usize> = (0..samples.len()).filter(|&k| samples[k] >= 100.0).collect();
+        let (xs, ys) = (col(x)?, col("t_rot_over_t_tr")?);
+        fig(
+            figures::line_chart(
+                &p(stem),
+                &format!("Rotational over translational temperature ({label})"),
+                what,
+                "T_rot / T_tr",
+                &[line(
+                    "T_rot / T_tr",
+                    keep.iter().map(|&k| xs[k]).collect(),
+                    keep.iter().map(|&k| ys[k]).collect(),
+                )],
+                true,
+            ),
+            files,
+            "spin temperature ratio",
+        )?;
+    }
+    Ok(())
 }

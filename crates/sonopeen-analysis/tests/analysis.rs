@@ -839,3 +839,90 @@ fn the_impacts_of_spinning_shot_carry_the_spin_and_the_slip_at_contact() {
     let plain = Recording::open(&plain).unwrap();
     assert!(tables::impacts(&plain, Window::after_warmup(&plain)).unwrap().column("spin_rad_s").is_err());
 }
+
+#[test]
+fn spinning_shot_gets_its_spin_distribution_temperature_profiles_and_dissipation_split() {
+    let path =
+        record_preset("table1-n1000-rough", 0.3, 0.4, "rough-analysis.mcap", &RecorderOptions::default());
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options::paper(w), |_, _| {}).unwrap();
+    let s = a.spin.as_ref().expect("the shot spins");
+    // Every sphere at every 10 ms of the 0.4 s window.
+    assert_eq!(s.instants, 40);
+    assert_eq!(s.spin.samples, 40.0 * 1000.0);
+    assert!(s.spin.mean > 10.0, "mean |ω| = {} rad/s", s.spin.mean);
+    // Friction turns translation into rotation and back: T_rot is a fair share of T_tr.
+    let ratio = s.overall_ratio();
+    assert!(ratio > 0.05 && ratio < 1.5, "T_rot/T_tr = {ratio}");
+    // Both branches of Walton's law dissipate, and the normal part too; nothing is left
+    // to the minimal model, which no surface of the preset uses.
+    let d = &s.dissipation;
+    assert!(d.normal_j > 0.0 && d.sliding_j > 0.0 && d.sticking_j > 0.0, "{d:?}");
+    assert_eq!(d.minimal_j, 0.0);
+    assert!(d.sliding_impulses > 0 && d.sliding_impulses < d.impulses);
+    let df = s.dissipation_table().unwrap();
+    let share: f64 = df.column("share").unwrap().f64().unwrap().into_no_null_iter().sum();
+    assert!((share - 1.0).abs() < 1e-12);
+    // The profiles cover the chamber, and the report writes the tables, figures and summary.
+    assert_eq!(s.profile_z().unwrap().height(), s.by_z.len());
+    let dir = temp("rough-report");
+    let files = report::write_one(&a, "rough", &dir).unwrap();
+    for name in [
+        "spin_distribution.csv",
+        "spin_profile_z.parquet",
+        "spin_profile_r.csv",
+        "dissipation.csv",
+        "spin_ratio_z.png",
+        "spin_ratio_r.png",
+        "spin_distribution.png",
+    ] {
+        assert!(files.iter().any(|f| f.ends_with(name)), "{name} not written");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!((summary["spin"]["t_rot_over_t_tr"].as_f64().unwrap() - ratio).abs() < 1e-12);
+    // The energy balance closes: the mechanical energy (translational, rotational and
+    // potential) gained over the window is the sonotrode's work, m V (v_z′ − v_z) at each of
+    // its impacts, less what the collisions dissipated, less what the grazing captures took
+    // (the side wall's, below ½ m u*² each).
+    let cfg = rec.config();
+    let (m, g) = (cfg.shot.mass_kg(), cfg.gravity.g_m_s2);
+    let inertia = s.inertia_kg_m2;
+    let mut replay = rec.replay();
+    let energy = |replay: &sonopeen_record::Replayer, t: f64| -> f64 {
+        let states = replay.states_at(t);
+        states
+            .iter()
+            .zip(replay.lazy_states())
+            .map(|(st, l)| {
+                let (v, w) = (st.v, l.spin);
+                0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+                    + m * g * st.r[2]
+                    + 0.5 * inertia * (w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+            })
+            .sum()
+    };
+    let (mut work, mut grazing) = (0.0, 0.0);
+    while let Some(e) = replay.next_until(w.to).unwrap() {
+        let e = *e;
+        if e.record.time_s < w.from {
+            continue;
+        }
+        let sq = |x: [f64; 3]| x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+        if e.record.flags & sonopeen_record::layout::FLAG_GRAZING != 0 {
+            grazing += 0.5 * m * (sq(e.v_i_before) - sq(e.v_i_after));
+        } else if e.record.event_kind() == Some(sonopeen_engine::EventKind::Sonotrode) {
+            work += m * e.wall_velocity * (e.v_i_after[2] - e.v_i_before[2]);
+        }
+    }
+    let e_to = energy(&replay, w.to);
+    let mut start = rec.replay();
+    start.advance_to(w.from - 1e-12).unwrap();
+    let e_start = energy(&start, w.from);
+    let balance = (e_to - e_start) - (work - s.dissipation.total_j() - grazing);
+    // It closes to about 1.3e-6 of the work here (2e-6 J of 1.45 J); that residual is not
+    // explained yet, and a missing term of any size (a kind of impulse left out, the plate's
+    // work in the wrong frame) would be of the order of the work.
+    assert!(balance.abs() < 1e-5 * work, "energy balance off by {balance:e} J of a work of {work} J");
+}
