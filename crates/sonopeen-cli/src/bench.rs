@@ -135,13 +135,14 @@ fn bench_recording(seconds: f64) -> anyhow::Result<()> {
 }
 
 const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
-const CHAMBERS: [&str; 6] = [
+const CHAMBERS: [&str; 7] = [
     "table1-n200",
     "table1-n1000",
     "large-r100-n8000",
     "table1-n1000-pin",
     "large-r100-n8000-ring",
     "table1-n1000-rough",
+    "large-r100-n8000-ring-rough",
 ];
 
 fn box_name(count: u32, phi: f64) -> String {
@@ -333,7 +334,9 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
         if !(wanted(&format!("chamber {preset}"))
             || (preset == "table1-n1000"
                 && (wanted("chamber table1-n1000-pin") || wanted("chamber table1-n1000-rough")))
-            || (preset == "large-r100-n8000" && wanted("chamber large-r100-n8000-ring")))
+            || (preset == "large-r100-n8000"
+                && (wanted("chamber large-r100-n8000-ring")
+                    || wanted("chamber large-r100-n8000-ring-rough"))))
         {
             continue;
         }
@@ -380,7 +383,7 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             "table1-n1000" => plain = Some(rate),
             "large-r100-n8000" => large = Some(rate),
             "table1-n1000-pin" => with_part(plain, "table1-n1000"),
-            "large-r100-n8000-ring" => with_part(large, "large-r100-n8000"),
+            "large-r100-n8000-ring" | "large-r100-n8000-ring-rough" => with_part(large, "large-r100-n8000"),
             "table1-n1000-rough" => println!(
                 "    spinning shot, Walton's friction on every surface: {:.2} of the plain table1-n1000 chamber's collisions/s",
                 plain.map_or(f64::NAN, |p| rate / p)
