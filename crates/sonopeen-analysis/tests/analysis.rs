@@ -921,8 +921,10 @@ fn spinning_shot_gets_its_spin_distribution_temperature_profiles_and_dissipation
     start.advance_to(w.from - 1e-12).unwrap();
     let e_start = energy(&start, w.from);
     let balance = (e_to - e_start) - (work - s.dissipation.total_j() - grazing);
-    // It closes to about 1.3e-6 of the work here (2e-6 J of 1.45 J); that residual is not
-    // explained yet, and a missing term of any size (a kind of impulse left out, the plate's
-    // work in the wrong frame) would be of the order of the work.
+    // It closes to about 1.3e-6 of the work here (2e-6 J of 1.45 J). The events' own energy
+    // changes sum to work − dissipation exactly; the residual is all in the flights of
+    // spheres sliding on the side wall (free flights keep their energy to 1e-18 J), which
+    // is the engine's slide and not this accounting. A missing term of any size (a kind of
+    // impulse left out, the plate's work in the wrong frame) would be of the order of the work.
     assert!(balance.abs() < 1e-5 * work, "energy balance off by {balance:e} J of a work of {work} J");
 }
