@@ -60,8 +60,9 @@ fn one_sphere(e: f64, mu: f64, beta0: f64) -> Config {
     c
 }
 
-fn first_impact(config: &Config, r: [f64; 3], v: [f64; 3], spin: [f64; 3]) -> ([f64; 3], [f64; 3], f64) {
-    let state = LazyState {
+/// A sphere in free flight at t = 0 that has not collided yet.
+fn free(r: [f64; 3], v: [f64; 3], spin: [f64; 3]) -> LazyState {
+    LazyState {
         r,
         v,
         t: 0.0,
@@ -70,8 +71,11 @@ fn first_impact(config: &Config, r: [f64; 3], v: [f64; 3], spin: [f64; 3]) -> ([
         resting: false,
         support: None,
         spin,
-    };
-    let mut sim = Simulation::from_states(config, 0.0, &[state]).unwrap();
+    }
+}
+
+fn first_impact(config: &Config, r: [f64; 3], v: [f64; 3], spin: [f64; 3]) -> ([f64; 3], [f64; 3], f64) {
+    let mut sim = Simulation::from_states(config, 0.0, &[free(r, v, spin)]).unwrap();
     let mut events = Vec::new();
     sim.run_collisions(1, 1.0, &mut events).unwrap();
     assert_eq!(events.len(), 1);
@@ -469,16 +473,7 @@ fn oblique_impacts_of_alumina_on_glass_match_kharaz_et_al_where_the_contact_slid
     let ours = |deg: f64| {
         let th = deg.to_radians();
         let v = [speed * th.sin(), 0.0, speed * th.cos()];
-        let state = LazyState {
-            r: [-0.02, 0.0, 0.04 - a - 0.001],
-            v,
-            t: 0.0,
-            last_collision: f64::NEG_INFINITY,
-            sliding: false,
-            resting: false,
-            support: None,
-            spin: [0.0; 3],
-        };
+        let state = free([-0.02, 0.0, 0.04 - a - 0.001], v, [0.0; 3]);
         let mut sim = Simulation::from_states(&config, 0.0, &[state]).unwrap();
         let mut events = Vec::new();
         sim.run_collisions(1, 1.0, &mut events).unwrap();

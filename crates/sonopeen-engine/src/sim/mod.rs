@@ -770,12 +770,6 @@ impl Simulation {
         !self.spin.is_empty()
     }
 
-    /// Total rotational kinetic energy, J: Σ ½ I ω², I = κ m (σ/2)².
-    pub fn rotational_energy(&self) -> f64 {
-        let inertia = self.kappa * self.mass() * self.half_sigma * self.half_sigma;
-        self.spin.iter().map(|w| 0.5 * inertia * dot(*w, *w)).sum()
-    }
-
     /// Total kinetic energy at the current time, J: Σ ½ m v².
     pub fn kinetic_energy(&self) -> f64 {
         let m = self.mass();
