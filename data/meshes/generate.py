@@ -25,6 +25,11 @@ ring.stl -- a bearing's outer ring, the industrial test part of issue 34 (see ri
     its bottom z = 0: hung from the cover of the large chamber (H = 40 mm) with
     translate_m = [0, 0, 0.028]. A closed profile revolved in 160 segments, 19 200 triangles.
 
+tip.stl -- a sonotrode tip that reaches into the ring's bore, the shaped sonotrode of issue 32 (see
+    tip() below): a cylinder of radius 20 mm standing 34 mm tall on the sonotrode's face, its top
+    edge rounded to 3 mm. Its foot is z = 0, on the face: a part with mount = "sonotrode" and no
+    translation. 128 segments around, 7 680 triangles.
+
 cylinder.stl -- the paper's chamber (R = 35 mm, H = 40 mm) as a closed mesh of its cavity, for
     validating mesh chambers against the analytic cylinder (see cylinder() below).
 """
@@ -137,6 +142,20 @@ def ring():
     return revolve_loop(loop, 160)
 
 
+def tip():
+    radius, height, edge = 20.0, 34.0, 3.0
+    # From the foot's centre out along the foot (rings every 5 mm), up the side (2 mm rings) to
+    # the rounded edge (8 steps of its quarter circle, centre (r, z) = (17, 31)), and in across
+    # the top to the axis.
+    profile = [(0.0, 0.0)] + [(r, 0.0) for r in (5.0, 10.0, 15.0, radius)]
+    profile += [(radius, float(z)) for z in range(2, int(height - edge), 2)] + [(radius, height - edge)]
+    for k in range(1, 9):
+        a = 0.5 * math.pi * k / 8
+        profile.append((radius - edge + edge * math.cos(a), height - edge + edge * math.sin(a)))
+    profile += [(r, height) for r in (12.0, 6.0)] + [(0.0, height)]
+    return revolve(profile, 128)
+
+
 def cylinder():
     """The paper's chamber as a mesh: its cavity, a cylinder of radius 35 mm and height 40 mm (a
     regular 1024-gon with its vertices on the circle, so that the walls lie at most
@@ -215,6 +234,9 @@ if __name__ == "__main__":
     tris = ring()
     write_stl(HERE / "ring.stl", tris, "sonopeen bearing outer ring with a raceway groove, mm (data/meshes/generate.py)")
     print(f"ring.stl: {len(tris)} triangles")
+    tris = tip()
+    write_stl(HERE / "tip.stl", tris, "sonopeen sonotrode tip reaching into the ring's bore, mm (data/meshes/generate.py)")
+    print(f"tip.stl: {len(tris)} triangles")
     tris = cylinder()
     write_stl(HERE / "cylinder.stl", tris, "sonopeen: the paper's chamber, R 35 mm H 40 mm, mm (data/meshes/generate.py)")
     print(f"cylinder.stl: {len(tris)} triangles")

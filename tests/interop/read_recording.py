@@ -1,12 +1,13 @@
 """Reads a sonopeen recording (format 3, 4 and 5 for spinning shot, 6 for a sonotrode with an
-amplitude profile) with the official `mcap` Python package and numpy,
+amplitude profile, 7 for parts on the sonotrode) with the official `mcap` Python package and numpy,
 decoding the records from the layouts documented in crates/sonopeen-record/FORMAT.md and
 nothing else, and checks the result against `sonopeen info --json`. With parts, or in a prism
 or mesh chamber, it also decodes the mesh attachments and checks every impact that names a
 triangle against it: the centre lies σ/2 from the triangle's closest point. In format 4 it
 turns every sphere's spin at every impulse by FORMAT.md's rule and checks the replayed spins
 against the last keyframe's. At every sonotrode impact it checks that the centre lies σ/2
-above the face, A₀ P(x, y) w(t), with P and w as FORMAT.md defines them.
+above the face, A₀ P(x, y) w(t), with P and w as FORMAT.md defines them; a part on the
+sonotrode's triangle is checked where the sonotrode has carried it, s(t) above its place.
 
     python3 tests/interop/read_recording.py RUN.mcap INFO.json
 """
@@ -259,18 +260,20 @@ def main(path, info_path):
         reader = make_reader(f)
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
         version = meta["sonopeen"]["format_version"]
-        assert version in ("3", "4", "5", "6"), meta
+        assert version in ("3", "4", "5", "6", "7"), meta
         config = tomllib.loads(meta["sonopeen"]["config_toml"])
         # Formats 4 and 5 are runs that spin: friction on some restitution law. Format 5 has
         # format 4's layouts (and schema names), its held shot rolling with friction. Format 6
         # has format 5's, for a sonotrode with an amplitude profile, spinning or not (its
-        # keyframes' spins are then zero).
+        # keyframes' spins are then zero). Format 7 has format 6's, with a part on the sonotrode.
         laws = list(config["restitution"].values()) + [p["restitution"] for p in config.get("parts", [])]
         spinning = any("friction" in law for law in laws)
-        assert version == "6" or (version in ("4", "5")) == spinning, version
+        assert version in ("6", "7") or (version in ("4", "5")) == spinning, version
+        mounted = [p.get("mount") == "sonotrode" for p in config.get("parts", [])]
+        assert (version == "7") == any(mounted), version
         kappa = config["shot"].get("inertia_factor", 0.4) if spinning else None
-        sphere_dtype = SPINNING_SPHERE if version in ("4", "5", "6") else SPHERE
-        layouts = "4" if version in ("5", "6") else version
+        sphere_dtype = SPINNING_SPHERE if version in ("4", "5", "6", "7") else SPHERE
+        layouts = "4" if version in ("5", "6", "7") else version
 
         def friction(part):
             """The μ of a held sphere's support: a part's law, the side wall's for the
@@ -278,7 +281,7 @@ def main(path, info_path):
             r = config["restitution"]
             law = r["sonotrode"] if part is None else r["side_wall"] if part < 0 else config["parts"][part]["restitution"]
             return law.get("friction")
-        rolls = friction if version in ("5", "6") else None
+        rolls = friction if version in ("5", "6", "7") else None
         n = config["shot"]["count"]
         g = config.get("gravity", {}).get("g_m_s2", 9.81)
         sigma = config["shot"]["diameter_m"]
@@ -291,7 +294,7 @@ def main(path, info_path):
         cavity = meshes.get("chamber.mesh")
         assert (cavity is not None) == (config["domain"]["kind"] in ("prism", "mesh")), config["domain"]
         meshes = [meshes[f"parts/{k}.mesh"] for k in range(len(parts))]
-        wall_hits = 0
+        wall_hits = mounted_hits = 0
 
         def triangle_of(part, j):
             """Triangle j of part `part`'s mesh, or of the cavity's (part −1)."""
@@ -312,6 +315,10 @@ def main(path, info_path):
                     if on_triangle:
                         part = int(e["kind"]) - 4 if e["kind"] >= 4 else -1
                         triangle = triangle_of(part, int(e["j"]))
+                        if part >= 0 and mounted[part]:
+                            # Carried by the sonotrode: s(t) above its place (FORMAT.md, version 7).
+                            triangle = triangle + np.array([0.0, 0.0, plate(0.0, 0.0, e["time_s"])])
+                            mounted_hits += 1
                     r = replay.apply(e, triangle, part)
                     if on_triangle and (e["flags"] & 2) == 0:
                         a, b, c = triangle
@@ -392,7 +399,7 @@ def main(path, info_path):
     assert abs(ke - ke_j) <= 1e-9 * ke_j, (ke, ke_j)
     assert abs(pe - pe_j) <= 1e-9 * abs(pe_j), (pe, pe_j)
     print(f"interop: {by_kind.sum()} collisions {dict(zip(KINDS, by_kind.tolist()))}, {keyframes} keyframes, "
-          f"{stats} statistics, {len(hits)} part impacts and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), sonotrode impacts within {worst_plate:.1e} m of the face, {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor or a face, "
+          f"{stats} statistics, {len(hits)} part impacts ({mounted_hits} on parts on the sonotrode) and {wall_hits} on a mesh chamber's walls (worst gap {worst_gap:.1e} m), sonotrode impacts within {worst_plate:.1e} m of the face, {int(((spheres['flags'] & 2) != 0).sum())} spheres held by the floor or a face, "
           f"replayed positions within {worst_position:.1e} m of the last keyframe's; kinetic energy {ke:.6e} J at t = {t_key} s{spin_note}: all agree with sonopeen info")
 
 

@@ -65,6 +65,24 @@ pub fn periodic_box(n: u32, phi: f64) -> Config {
     c
 }
 
+/// Time the segment r + v τ, τ ∈ [0, dt], spends with x_a in [lo_a, hi_a) for each axis (the
+/// exact occupancy of a slab by a free flight without gravity, for contact densities).
+pub fn time_in_box(r: [f64; 3], v: [f64; 3], dt: f64, lo: [f64; 3], hi: [f64; 3]) -> f64 {
+    let (mut from, mut to) = (0.0f64, dt);
+    for a in 0..3 {
+        if v[a] == 0.0 {
+            if r[a] < lo[a] || r[a] >= hi[a] {
+                return 0.0;
+            }
+            continue;
+        }
+        let (t1, t2) = ((lo[a] - r[a]) / v[a], (hi[a] - r[a]) / v[a]);
+        from = from.max(t1.min(t2));
+        to = to.min(t1.max(t2));
+    }
+    (to - from).max(0.0)
+}
+
 /// Kolafa's equation of state for the hard-sphere fluid (Boublík & Nezbeda 1986):
 ///
 /// Z = (1 + η + η² − ⅔ η³ (1 + η)) / (1 − η)³,

@@ -15,7 +15,7 @@ use sonopeen_engine::event::FnSink;
 use sonopeen_engine::{Collision, EventKind, Simulation};
 use sonopeen_geometry::TriMesh;
 use sonopeen_geometry::columns::ColumnIndex;
-use sonopeen_tests::{ELASTIC, mesh_chamber, meshes};
+use sonopeen_tests::{ELASTIC, mesh_chamber, meshes, time_in_box};
 
 /// Per-seed rates, s⁻¹: pair, side wall, cover, sonotrode, then N(R) on the cover in
 /// 5 mm rings (mm⁻² s⁻¹).
@@ -132,23 +132,6 @@ fn an_elastic_mesh_chamber_changes_energy_only_by_the_plates_work() {
     assert!(work > 1e-3 * e0, "the plate did {work} J");
     let gained = energy(&sim) - e0;
     assert!((gained - work).abs() < 1e-9 * energy(&sim), "gained {gained} J, plate work {work} J");
-}
-
-/// Time the segment r + v τ, τ ∈ [0, dt], spends with x_a in [lo_a, hi_a) for each axis.
-fn time_in_box(r: [f64; 3], v: [f64; 3], dt: f64, lo: [f64; 3], hi: [f64; 3]) -> f64 {
-    let (mut from, mut to) = (0.0f64, dt);
-    for a in 0..3 {
-        if v[a] == 0.0 {
-            if r[a] < lo[a] || r[a] >= hi[a] {
-                return 0.0;
-            }
-            continue;
-        }
-        let (t1, t2) = ((lo[a] - r[a]) / v[a], (hi[a] - r[a]) / v[a]);
-        from = from.max(t1.min(t2));
-        to = to.min(t1.max(t2));
-    }
-    (to - from).max(0.0)
 }
 
 #[test]

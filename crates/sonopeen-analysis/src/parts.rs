@@ -19,6 +19,8 @@ use std::sync::Arc;
 pub struct PartImpacts {
     /// Whether the part replaces the cover as the peened sample (`closes_top`).
     pub replaces_cover: bool,
+    /// Whether it stands on the sonotrode and moves with it (`mount = "sonotrode"`).
+    pub on_sonotrode: bool,
     pub name: String,
     /// Index of the part in the configuration.
     pub index: u32,
@@ -81,6 +83,7 @@ impl PartImpacts {
         PartImpacts {
             name: part.name.clone(),
             replaces_cover: part.closes_top,
+            on_sonotrode: part.on_sonotrode(),
             index,
             area_mm2,
             centroid_mm,
@@ -406,6 +409,7 @@ impl PartImpacts {
         PartHeadline {
             name: self.name.clone(),
             replaces_cover: self.replaces_cover,
+            on_sonotrode: self.on_sonotrode,
             triangles: self.impacts.len(),
             area_mm2: area,
             impacts: total.round() as u64,
@@ -435,6 +439,9 @@ pub struct PartHeadline {
     pub name: String,
     /// Whether the part replaces the cover as the peened sample.
     pub replaces_cover: bool,
+    /// Whether it stands on the sonotrode and moves with it: a shaped sonotrode's tip, whose
+    /// impacts are the sonotrode's on that part of it.
+    pub on_sonotrode: bool,
     pub triangles: usize,
     pub area_mm2: f64,
     pub impacts: u64,

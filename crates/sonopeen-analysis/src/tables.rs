@@ -277,6 +277,10 @@ pub struct ImpactRows {
     /// Whether the shot spins (its spin columns are filled), and its radius σ/2.
     spins: bool,
     radius: f64,
+    /// Per part, whether it stands on the sonotrode (and moves with it), and the sonotrode's
+    /// motion: the part-impacts table gives a contact point on the part at its place.
+    on_sonotrode: Vec<bool>,
+    plate: sonopeen_engine::sonotrode::Plate,
 }
 
 impl ImpactRows {
@@ -293,6 +297,8 @@ impl ImpactRows {
             parts: PartColumns::default(),
             spins: rec.config().spins(),
             radius: 0.5 * rec.config().shot.diameter_m,
+            on_sonotrode: rec.config().parts.iter().map(|p| p.on_sonotrode()).collect(),
+            plate: sonopeen_engine::sonotrode::Plate::new(&rec.config().sonotrode),
         }
     }
 
@@ -373,10 +379,11 @@ impl ImpactRows {
             EventKind::Part => e.normal,
             _ => [x / rho, y / rho, 0.0],
         };
-        let v_rel = [v[0], v[1], v[2] - if kind == EventKind::Sonotrode { e.wall_velocity } else { 0.0 }];
+        // The sonotrode moves, and so does a part on it (a static part's wall velocity is 0).
+        let w = if kind == EventKind::Sonotrode || kind == EventKind::Part { e.wall_velocity } else { 0.0 };
+        let v_rel = [v[0], v[1], v[2] - w];
         let vn = v_rel[0] * n_hat[0] + v_rel[1] * n_hat[1] + v_rel[2] * n_hat[2];
         // The separation speed: the velocity after, relative to the wall, away from it.
-        let w = if kind == EventKind::Sonotrode { e.wall_velocity } else { 0.0 };
         let va = e.v_i_after;
         let vn_after = -(va[0] * n_hat[0] + va[1] * n_hat[1] + (va[2] - w) * n_hat[2]);
         let model = match (kind, e.record.part()) {
@@ -402,9 +409,12 @@ impl ImpactRows {
             p.kinetic_energy_j.push(kinetic_energy);
             p.normal_energy_j.push(normal_energy);
             p.dent_diameter_m.push(dent.diameter_m);
-            for a in 0..3 {
-                p.contact_m[a].push(e.contact[a]);
-            }
+            // On a part on the sonotrode, the point of the part at its place (the stroke s(t)
+            // taken off), where its triangles' maps put it.
+            let lift = if self.on_sonotrode[part] { self.plate.motion(t).0 } else { 0.0 };
+            p.contact_m[0].push(e.contact[0]);
+            p.contact_m[1].push(e.contact[1]);
+            p.contact_m[2].push(e.contact[2] - lift);
             if !self.full {
                 return;
             }
@@ -447,7 +457,8 @@ impl ImpactRows {
 
     /// The part-impact rows so far (columns `time_s`, `part`, `triangle`, `v_normal_m_s`,
     /// `angle_deg`, `kinetic_energy_j`, `contact_x_m`, `contact_y_m`, `contact_z_m`: the
-    /// contact point); that builder starts again empty.
+    /// contact point, on a part on the sonotrode the point of the part at its place); that
+    /// builder starts again empty.
     pub fn take_parts(&mut self) -> PolarsResult<DataFrame> {
         self.parts.take()
     }

@@ -135,7 +135,7 @@ fn bench_recording(seconds: f64) -> anyhow::Result<()> {
 }
 
 const BOXES: [(u32, f64); 3] = [(4000, 0.30), (4000, 0.45), (108_000, 0.30)];
-const CHAMBERS: [&str; 8] = [
+const CHAMBERS: [&str; 9] = [
     "table1-n200",
     "table1-n1000",
     "large-r100-n8000",
@@ -144,6 +144,7 @@ const CHAMBERS: [&str; 8] = [
     "table1-n1000-rough",
     "large-r100-n8000-ring-rough",
     "table1-n1000-droop",
+    "large-r100-n8000-ring-tip",
 ];
 
 fn box_name(count: u32, phi: f64) -> String {
@@ -339,7 +340,8 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
                     || wanted("chamber table1-n1000-droop")))
             || (preset == "large-r100-n8000"
                 && (wanted("chamber large-r100-n8000-ring")
-                    || wanted("chamber large-r100-n8000-ring-rough"))))
+                    || wanted("chamber large-r100-n8000-ring-rough")
+                    || wanted("chamber large-r100-n8000-ring-tip"))))
         {
             continue;
         }
@@ -386,7 +388,9 @@ pub fn bench(args: &BenchArgs) -> anyhow::Result<()> {
             "table1-n1000" => plain = Some(rate),
             "large-r100-n8000" => large = Some(rate),
             "table1-n1000-pin" => with_part(plain, "table1-n1000"),
-            "large-r100-n8000-ring" | "large-r100-n8000-ring-rough" => with_part(large, "large-r100-n8000"),
+            "large-r100-n8000-ring" | "large-r100-n8000-ring-rough" | "large-r100-n8000-ring-tip" => {
+                with_part(large, "large-r100-n8000")
+            }
             "table1-n1000-rough" => println!(
                 "    spinning shot, Walton's friction on every surface: {:.2} of the plain table1-n1000 chamber's collisions/s",
                 plain.map_or(f64::NAN, |p| rate / p)

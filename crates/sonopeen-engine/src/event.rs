@@ -84,7 +84,8 @@ pub struct Collision {
     pub sliding: [bool; 2],
     /// Whether spheres i and j rest on the static floor after the event.
     pub resting: [bool; 2],
-    /// Sonotrode velocity at the impact, m/s (zero for other kinds).
+    /// Sonotrode velocity at the impact, m/s: the plate's, or a part's on the sonotrode
+    /// (zero for other kinds).
     pub wall_velocity: f64,
     /// For an impact on a static triangle, the part's index in the configuration's list
     /// ([`crate::parts::CHAMBER`] for a prism's or mesh chamber's own walls and cover) and
@@ -106,7 +107,11 @@ impl Collision {
                 let n = d.map(|x| x / crate::math::dot(d, d).sqrt());
                 crate::math::dot(crate::math::sub(self.v_i_before, self.v_j_before), n)
             }
-            _ if self.triangle != u32::MAX => crate::math::dot(self.v_i_before, self.normal),
+            // Relative to the triangle, which moves at ṡ ẑ on a part on the sonotrode
+            // (`wall_velocity`, zero for a static one).
+            _ if self.triangle != u32::MAX => {
+                crate::math::dot(self.v_i_before, self.normal) - self.wall_velocity * self.normal[2]
+            }
             EventKind::SideWall => {
                 let [x, y, _] = self.after_i.r;
                 let rho = (x * x + y * y).sqrt();

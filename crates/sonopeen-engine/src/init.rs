@@ -123,6 +123,8 @@ fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
     for part in &cfg.parts {
         let mesh = &part.placed;
         let closed = mesh.check_closed().is_ok();
+        // A part on the sonotrode is anywhere within ±A of its place at the start.
+        let margin = if part.on_sonotrode() { margin + cfg.sonotrode.amplitude_m } else { margin };
         let (lo, hi) = mesh.aabb();
         sites.retain(|&p| {
             let near_box = (0..3).all(|a| p[a] >= lo[a] - margin && p[a] <= hi[a] + margin);

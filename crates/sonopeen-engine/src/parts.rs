@@ -22,7 +22,7 @@ use sonopeen_geometry::vector::{Vec3, cross, dot, norm, sub};
 use sonopeen_geometry::{Parabola, TriMesh};
 use std::sync::Arc;
 
-pub use crate::config::part::{LengthUnit, Part, place};
+pub use crate::config::part::{LengthUnit, Mount, Part, place};
 pub use crate::math::hold_acceleration;
 
 /// Whether the edge p₀p₁ shared by the two triangles `around` stands out into the gas (on
@@ -90,6 +90,31 @@ pub fn hold_normal(tri: &Triangle, gas_side: f64, sigma: f64) -> Option<Vec3> {
     Some([gas_side * n[0], gas_side * n[1], gas_side * n[2]])
 }
 
+/// The point of triangle `tri` of a part on the sonotrode, when the sonotrode is at height s,
+/// closest to p: the triangle is at its place plus s ẑ, so q = c(p − s ẑ) + s ẑ with c the
+/// closest point at its place. The engine and a replay compute it this way, to the bit.
+#[inline]
+pub fn mounted_closest_point(tri: &Triangle, p: Vec3, s: f64) -> Vec3 {
+    let q = tri.closest_point([p[0], p[1], p[2] - s]);
+    [q[0], q[1], q[2] + s]
+}
+
+/// ρ + A, grown by a hair so that round-off never puts a touching centre out of reach.
+#[inline]
+fn reach(radius: f64, stroke: f64) -> f64 {
+    (radius + stroke) * (1.0 + 1e-9)
+}
+
+/// A centre p's signed distance D to the plane of face `tri` (normal n2 = (b − a) × (c − a))
+/// at its place, and the half-width c = A |n̂_z| of the slab about ρ within which the moving
+/// face can be touched (grown by a hair of ρ + A, for round-off).
+#[inline]
+fn face_slab(tri: &Triangle, n2: Vec3, p: Vec3, stroke: f64, radius: f64) -> (f64, f64) {
+    let l = norm(n2);
+    let d = dot(n2, sub(p, tri.a)) / l;
+    (d, stroke * (n2[2] / l).abs() + 1e-9 * (radius + stroke))
+}
+
 #[derive(Clone, Copy, Debug)]
 struct Feature {
     shape: Shape,
@@ -105,10 +130,18 @@ struct Feature {
     part: u32,
     /// A triangle of the part that holds the feature: the one reported as hit.
     triangle: u32,
-    /// Bounding box, grown by the sphere radius.
+    /// Bounding box, grown by the sphere radius (and for a part on the sonotrode, by its
+    /// stroke A as well: the box holds every centre that can touch it at any phase).
     lo: Vec3,
     hi: Vec3,
+    /// Whether it is a part on the sonotrode's, at x + s(t) ẑ ([`crate::config::Mount`]).
+    moving: bool,
 }
+
+/// A feature of a part on the sonotrode whose points all lie within this many diameters of
+/// the face (z = 0) is the part's foot, covered by the plate it stands on: no sphere can
+/// reach it, and it is left out.
+pub const FOOT_SIGMA: f64 = 1e-9;
 
 /// All features of all parts and of the chamber's walls, and their lists per cell.
 #[derive(Clone, Debug, Default)]
@@ -138,12 +171,17 @@ impl Features {
     /// less its floor, and less its cover if a part replaces it), listed in the cells of `grid` within `radius` of them. Only the
     /// features a sphere can touch are kept: every face, and the edges and vertices that
     /// stand out into the gas (see [`FLAT_EDGE`]).
+    ///
+    /// A part on the sonotrode moves by ±`stroke` (the sonotrode's amplitude): its boxes are
+    /// grown by that too, and its foot on the face ([`FOOT_SIGMA`]) is left out. None of its
+    /// faces holds spheres (the face under a held sphere would have to move with it).
     pub fn new(
         parts: &[Part],
         cavity: Option<&Arc<TriMesh>>,
         cover_replaced: bool,
         grid: &Grid,
         radius: f64,
+        stroke: f64,
     ) -> Features {
         let mut features = Vec::new();
         let meshes = parts
@@ -152,6 +190,8 @@ impl Features {
             .map(|(p, part)| (p as u32, &part.placed))
             .chain(cavity.map(|c| (CHAMBER, c)));
         for (p, mesh) in meshes {
+            let moving = p != CHAMBER && parts[p as usize].on_sonotrode();
+            let foot = |points: &[Vec3]| moving && points.iter().all(|q| q[2] <= FOOT_SIGMA * 2.0 * radius);
             // The gas lies outside a part and inside the cavity.
             let (gas_side, classes) = if p == CHAMBER { (-1.0, classify(mesh)) } else { (1.0, Vec::new()) };
             let kind_of = |k: usize| match classes.get(k) {
@@ -170,8 +210,8 @@ impl Features {
                 let mut lo = [f64::INFINITY; 3];
                 let mut hi = [f64::NEG_INFINITY; 3];
                 // Grown by a hair more than ρ, so that round-off never drops a feature that a
-                // centre at exactly ρ touches.
-                let grow = radius * (1.0 + 1e-9);
+                // centre at exactly ρ touches (and by the stroke on the sonotrode).
+                let grow = radius * (1.0 + 1e-9) + if moving { stroke * (1.0 + 1e-9) } else { 0.0 };
                 for q in points {
                     for a in 0..3 {
                         lo[a] = lo[a].min(q[a] - grow);
@@ -187,14 +227,18 @@ impl Features {
                     hi,
                     across: [NO_FACE; 3],
                     holds: None,
+                    moving,
                 }
             };
             let mut face_of = vec![NO_FACE; mesh.triangles.len()];
             for k in 0..mesh.triangles.len() {
                 if let Some(kind) = kind_of(k) {
                     let tri = mesh.triangle(k);
+                    if foot(&tri.vertices()) {
+                        continue;
+                    }
                     face_of[k] = features.len() as u32;
-                    let holds = hold_normal(&tri, gas_side, 2.0 * radius);
+                    let holds = if moving { None } else { hold_normal(&tri, gas_side, 2.0 * radius) };
                     features.push(Feature { holds, ..make(Shape::Face(tri, tri.scaled_normal()), k, kind) });
                 }
             }
@@ -228,6 +272,9 @@ impl Features {
                 }
                 vertex_kept[e[0] as usize] = true;
                 vertex_kept[e[1] as usize] = true;
+                if foot(&[p0, p1]) {
+                    continue;
+                }
                 if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
                     // The lower vertex index first, so that each edge is solved one way only.
                     features.push(make(
@@ -238,7 +285,7 @@ impl Features {
                 }
             }
             for (v, around) in mesh.vertex_triangles().iter().enumerate() {
-                if !vertex_kept[v] {
+                if !vertex_kept[v] || foot(&[mesh.vertices[v]]) {
                     continue;
                 }
                 if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
@@ -336,6 +383,65 @@ impl Features {
             Shape::Edge(p, q) => segment_segment(a, b, p, q) <= reach,
             Shape::Vertex(p) => point_segment(p, a, b) <= reach,
         }
+    }
+
+    /// Whether feature f belongs to a part on the sonotrode, and moves with it.
+    #[inline(always)]
+    pub fn is_moving(&self, f: u32) -> bool {
+        self.features[f as usize].moving
+    }
+
+    /// Whether a centre at p may touch feature f of a part on the sonotrode at some phase of
+    /// its stroke ±A, the feature at its place plus s ẑ with |s| ≤ A: for a face, whose
+    /// plane moves along its normal n̂ by at most c = A |n̂_z|, the centre's distance D to its
+    /// plane at its place must lie within c of ρ (a slab, [`Features::reach_entry`]); for an
+    /// edge or a vertex, the centre must lie within ρ + A of it.
+    #[inline]
+    pub fn within_reach(&self, f: u32, p: Vec3, radius: f64, stroke: f64) -> bool {
+        match self.features[f as usize].shape {
+            Shape::Face(tri, n2) => {
+                let (d, c) = face_slab(&tri, n2, p, stroke, radius);
+                (d.abs() - radius).abs() <= c
+            }
+            Shape::Edge(a, b) => point_segment(p, a, b) <= reach(radius, stroke),
+            Shape::Vertex(q) => norm(sub(p, q)) <= reach(radius, stroke),
+        }
+    }
+
+    /// For a centre on `flight` out of reach of feature f of a part on the sonotrode
+    /// ([`Features::within_reach`]), the first τ ∈ [0, t_max] at which it comes within it;
+    /// `f64::INFINITY` if not:
+    /// - a face: the first time D(τ) = D₀ + (n̂·v) τ + ½ (n̂·a) τ² reaches the slab
+    ///   ρ − c ≤ |D| ≤ ρ + c from outside it (from beyond ρ + c on its side, or from within
+    ///   ρ − c on either side), each a quadratic's first entry;
+    /// - an edge: the first time the centre comes within ρ + A of the segment, its
+    ///   cylinder's quartic or either end's;
+    /// - a vertex: within ρ + A of the point.
+    pub fn reach_entry(&self, f: u32, flight: &Parabola, radius: f64, stroke: f64, t_max: f64) -> f64 {
+        let grown = reach(radius, stroke);
+        let t = match self.features[f as usize].shape {
+            Shape::Face(tri, n2) => {
+                let (d0, c) = face_slab(&tri, n2, flight.r, stroke, radius);
+                let n = {
+                    let l = norm(n2);
+                    [n2[0] / l, n2[1] / l, n2[2] / l]
+                };
+                let (d1, d2) = (dot(n, flight.v), 0.5 * dot(n, flight.a));
+                let side = if d0 >= 0.0 { 1.0 } else { -1.0 };
+                if side * d0 > radius + c {
+                    first_entry(side * d0 - (radius + c), side * d1, side * d2)
+                } else {
+                    // Within ρ − c of the plane: out through either side's ρ − c.
+                    let out = |s: f64| first_entry((radius - c) - s * d0, -s * d1, -s * d2);
+                    out(1.0).min(out(-1.0))
+                }
+            }
+            Shape::Edge(a, b) => segment_time_of_impact(a, b, flight, grown, t_max)
+                .min(point_time_of_impact(a, flight, grown, t_max))
+                .min(point_time_of_impact(b, flight, grown, t_max)),
+            Shape::Vertex(q) => point_time_of_impact(q, flight, grown, t_max),
+        };
+        if t <= t_max { t } else { f64::INFINITY }
     }
 
     /// Whether feature f is a face (sliding spheres test faces only: a face's distance
@@ -451,6 +557,17 @@ impl Features {
         mesh.triangle(f.triangle as usize).closest_point(p)
     }
 
+    /// The point of feature f's triangle closest to p when the sonotrode is at height s: for a
+    /// part on the sonotrode, [`mounted_closest_point`]; for a static one, s plays no part.
+    #[inline]
+    pub fn closest_point_at(&self, f: u32, p: Vec3, s: f64) -> Vec3 {
+        let feature = &self.features[f as usize];
+        if !feature.moving {
+            return self.closest_point(f, p);
+        }
+        mounted_closest_point(&self.parts[feature.part as usize].triangle(feature.triangle as usize), p, s)
+    }
+
     /// The kind of impact, the part (or [`CHAMBER`]) and the triangle reported for a
     /// contact with feature f.
     #[inline]
@@ -460,16 +577,25 @@ impl Features {
     }
 
     /// The face listed in `cell` nearest to p: its distance, the feature, and p minus the
-    /// face's closest point (`None` when the cell lists no face).
-    pub fn nearest_face(&self, p: Vec3, cell: usize) -> Option<(f64, u32, Vec3)> {
+    /// face's closest point (`None` when the cell lists no face). With `sonotrode` = Some(s)
+    /// the faces of parts on the sonotrode count too, the sonotrode at height s; with `None`
+    /// they do not (a sphere sliding on the side wall is out of their reach: validation
+    /// keeps them a diameter from it).
+    pub fn nearest_face(&self, p: Vec3, cell: usize, sonotrode: Option<f64>) -> Option<(f64, u32, Vec3)> {
         let mut best: Option<(f64, u32, Vec3)> = None;
         for f in self.in_cell(cell) {
-            if self.is_face(f) {
-                let d = sub(p, self.closest_point(f, p));
-                let dist = norm(d);
-                if best.is_none_or(|b| dist < b.0) {
-                    best = Some((dist, f, d));
-                }
+            if !self.is_face(f) {
+                continue;
+            }
+            let q = match (self.is_moving(f), sonotrode) {
+                (false, _) => self.closest_point(f, p),
+                (true, Some(s)) => self.closest_point_at(f, p, s),
+                (true, None) => continue,
+            };
+            let d = sub(p, q);
+            let dist = norm(d);
+            if best.is_none_or(|b| dist < b.0) {
+                best = Some((dist, f, d));
             }
         }
         best

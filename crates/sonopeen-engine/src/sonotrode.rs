@@ -173,6 +173,13 @@ impl Plate {
         }
     }
 
+    /// The uniform plate's height and velocity on ramp k at t (the triangle wave; a part on
+    /// the sonotrode moves so, and validation refuses one with the sine).
+    #[inline]
+    pub(crate) fn stroke_on_ramp(&self, k: i64, t: f64) -> (f64, f64) {
+        self.triangle_on_ramp(self.amplitude, k, t)
+    }
+
     /// Triangle wave of amplitude `a` on ramp k: s = s_k + v_k (t − t_k) with s_k = ∓a and
     /// v_k = ±4af.
     #[inline]

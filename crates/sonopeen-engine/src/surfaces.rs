@@ -113,8 +113,8 @@ pub(crate) struct Contact {
     pub point: [f64; 3],
     /// The unit normal from the sphere's centre into the surface.
     pub normal: [f64; 3],
-    /// The surface's velocity at the contact, m/s (the sonotrode's ṡ ẑ; the others are
-    /// static).
+    /// The surface's velocity at the contact, m/s (the sonotrode's ṡ ẑ, and its parts'; the
+    /// others are static).
     pub velocity: [f64; 3],
     /// The surface's velocity along `normal`, m/s.
     pub normal_speed: f64,
@@ -174,7 +174,9 @@ impl Surfaces {
     ///   ([`Plate::motion_at`]): n̂ = −ẑ (a profile's slope neglected,
     ///   [`crate::amplitude`]), the surface's velocity ṡ ẑ, along n̂ −ṡ; gap = z − σ/2 − s.
     /// - A triangle's feature, q the point of its triangle closest to r:
-    ///   n̂ = (q − r)/|q − r|, gap = |q − r| − σ/2.
+    ///   n̂ = (q − r)/|q − r|, gap = |q − r| − σ/2. A part on the sonotrode's triangle is at
+    ///   its place plus s(t) ẑ ([`crate::parts::mounted_closest_point`]) and moves at ṡ ẑ,
+    ///   along n̂ ṡ n̂_z.
     #[inline]
     pub(crate) fn contact(&self, s: SurfaceId, r: [f64; 3], t: f64, radius: f64) -> Contact {
         match s {
@@ -233,15 +235,19 @@ impl Surfaces {
                 }
             }
             SurfaceId::Feature(f) => {
-                let q = self.features.closest_point(f, r);
+                // A part on the sonotrode is at its place plus s(t) ẑ, moving at ṡ(t) ẑ.
+                let moving = self.features.is_moving(f);
+                let (s, vs) = if moving { self.plate.motion(t) } else { (0.0, 0.0) };
+                let q = self.features.closest_point_at(f, r, s);
                 let d = sub(q, r);
                 let dist = dot(d, d).sqrt();
                 let (kind, part, triangle) = self.features.owner(f);
+                let normal = d.map(|x| x / dist);
                 Contact {
                     point: q,
-                    normal: d.map(|x| x / dist),
-                    velocity: [0.0; 3],
-                    normal_speed: 0.0,
+                    normal,
+                    velocity: [0.0, 0.0, vs],
+                    normal_speed: if moving { vs * normal[2] } else { 0.0 },
                     gap: dist - radius,
                     law: Surfaces::law_of(kind, part),
                     kind,

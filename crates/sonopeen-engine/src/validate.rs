@@ -533,6 +533,7 @@ impl Config {
     /// the sonotrode sweeps (z > A), so that the plate never meets it.
     fn validate_parts(&self, cavity: Option<&TriMesh>) -> Result<(), ConfigError> {
         let amplitude = self.sonotrode.amplitude_m;
+        let sigma = self.shot.diameter_m;
         let (radius_m, height_m) = (self.domain.outer_radius_m(), self.domain.height_m());
         for (k, part) in self.parts.iter().enumerate() {
             let field = format!("parts[{k}]");
@@ -593,6 +594,35 @@ impl Config {
                         ),
                         Some(_) => "outside the chamber's cavity".to_string(),
                     })
+                } else if part.on_sonotrode() {
+                    // It stands on the face and rides the stroke: its lowest point on the face
+                    // (z ≥ 0), its highest below the cover at the top of the stroke, and a
+                    // sphere sliding on the side wall (its centre at R − σ/2) out of its reach,
+                    // so that a slide never meets a moving triangle.
+                    let clear = radius_m - sigma * (1.0 + 1e-6);
+                    if p[2] < -slack {
+                        Some(format!(
+                            "at z = {} m, below the sonotrode's face: a part on the sonotrode stands on it (z ≥ 0)",
+                            shown(p[2])
+                        ))
+                    } else if p[2] + amplitude >= height_m {
+                        Some(format!(
+                            "at z = {} m, which meets the cover (H = {} m) at the top of the stroke (+A = {} m)",
+                            shown(p[2]),
+                            shown(height_m),
+                            shown(amplitude)
+                        ))
+                    } else if cavity.is_none() && rho > clear {
+                        Some(format!(
+                            "at radius {} m, within a diameter of the side wall (R = {} m): a part on the sonotrode must keep \
+                             a sphere sliding on the wall out of its reach (radius ≤ R − σ = {} m)",
+                            shown(rho),
+                            shown(radius_m),
+                            shown(clear)
+                        ))
+                    } else {
+                        None
+                    }
                 } else if p[2] > height_m + slack {
                     Some(format!("at z = {} m, above the cover (H = {} m)", shown(p[2]), shown(height_m)))
                 } else if p[2] <= amplitude {
@@ -617,6 +647,9 @@ impl Config {
                     ));
                 }
             }
+            if part.on_sonotrode() {
+                self.validate_mount(k)?;
+            }
             if part.closes_top {
                 if self.parts[..k].iter().any(|p| p.closes_top) {
                     return Err(err(
@@ -627,6 +660,34 @@ impl Config {
                 }
                 self.validate_closure(k, cavity)?;
             }
+        }
+        Ok(())
+    }
+
+    /// A part on the sonotrode (`mount = "sonotrode"`) moves rigidly with the saw-tooth: on
+    /// each ramp its relative motion to a sphere is a parabola, solved exactly as a static
+    /// part's. A sine stroke (whose relative motion is not polynomial), a face whose
+    /// amplitude varies (which is not rigid) and a part that replaces the cover are refused.
+    fn validate_mount(&self, k: usize) -> Result<(), ConfigError> {
+        let field = format!("parts[{k}].mount");
+        let name = self.parts[k].name.as_str();
+        if self.sonotrode.waveform != crate::config::Waveform::Triangle {
+            return Err(err(
+                &field,
+                name,
+                "a part on the sonotrode needs sonotrode.waveform = \"triangle\" (the paper's saw-tooth, on whose ramps \
+                 its motion is exact)",
+            ));
+        }
+        if self.sonotrode.profile != crate::config::Profile::Uniform {
+            return Err(err(
+                &field,
+                name,
+                "a part on the sonotrode moves rigidly, which needs a uniform face (no sonotrode.profile)",
+            ));
+        }
+        if self.parts[k].closes_top {
+            return Err(err(&field, name, "a part on the sonotrode cannot replace the cover (closes_top)"));
         }
         Ok(())
     }

@@ -32,13 +32,18 @@ compile_error!(
 /// constant. Version 6 has the layouts and rules of version 5, and its sonotrode's amplitude
 /// may vary over the face (`sonotrode.profile`, [`sonopeen_engine::amplitude`]): a sonotrode
 /// impact's wall velocity is the face's under the sphere's centre. Its keyframes carry spins
-/// (zero where nothing has friction).
-pub const FORMAT_VERSION: u32 = 6;
+/// (zero where nothing has friction). Version 7 has the layouts and rules of version 6, and
+/// a part may stand on the sonotrode and move with it (`mount = "sonotrode"`,
+/// [`sonopeen_engine::parts::Mount`]): an impact on it names its triangle as a static
+/// part's, at its place plus s(t) ẑ, and the part moves at ṡ(t) ẑ.
+pub const FORMAT_VERSION: u32 = 7;
 
-/// The format version a run of `config` is written in: 6 if its sonotrode has an amplitude
-/// profile, else 5 if the shot spins, else 3.
+/// The format version a run of `config` is written in: 7 if a part stands on its sonotrode,
+/// else 6 if its sonotrode has an amplitude profile, else 5 if the shot spins, else 3.
 pub fn version_for(config: &sonopeen_engine::Config) -> u32 {
-    if !config.sonotrode.profile.is_uniform() {
+    if config.parts.iter().any(|p| p.on_sonotrode()) {
+        7
+    } else if !config.sonotrode.profile.is_uniform() {
         6
     } else if config.spins() {
         5

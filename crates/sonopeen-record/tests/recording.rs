@@ -298,12 +298,12 @@ fn bad_files_give_clear_errors_and_never_panic() {
     let path = temp("future.mcap");
     let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(&path).unwrap())).unwrap();
     let mut meta = std::collections::BTreeMap::new();
-    meta.insert("format_version".to_string(), "7".to_string());
+    meta.insert("format_version".to_string(), "8".to_string());
     w.write_metadata(&mcap::records::Metadata { name: "sonopeen".into(), metadata: meta }).unwrap();
     w.finish().unwrap();
     drop(w);
     let e = Recording::open(&path).err().unwrap();
-    assert!(matches!(e, RecordError::FutureVersion { found: 7, .. }), "{e}");
+    assert!(matches!(e, RecordError::FutureVersion { found: 8, .. }), "{e}");
     assert!(e.to_string().contains("upgrade sonopeen"));
 
     // A short attachment record, on which mcap 0.26's record parser panics (a slice

@@ -44,10 +44,42 @@ pub struct Part {
     /// so that no sphere can pass it (see [`crate::config::Config::validate`]).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub closes_top: bool,
+    /// What the part is fixed to: the chamber (the default: a workpiece or a fixture), or
+    /// the sonotrode, whose shape it then is (a tip reaching into a bore, a step, a ridge:
+    /// a shaped sonotrode, issue 32). A part on the sonotrode stands on its face and moves
+    /// rigidly with it, x ↦ x + s(t) ẑ with the waveform s(t) of eq (2); the recording says
+    /// so (FORMAT.md, version 7).
+    #[serde(default, skip_serializing_if = "Mount::is_chamber")]
+    pub mount: Mount,
     /// The triangles as placed: metres, chamber frame (z up from the sonotrode's mean
     /// surface).
     #[serde(skip)]
     pub placed: Arc<TriMesh>,
+}
+
+/// What a part is fixed to ([`Part::mount`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mount {
+    /// Static in the chamber.
+    #[default]
+    Chamber,
+    /// On the sonotrode's face, moving with it.
+    Sonotrode,
+}
+
+impl Mount {
+    fn is_chamber(&self) -> bool {
+        *self == Mount::Chamber
+    }
+}
+
+impl Part {
+    /// Whether the part moves with the sonotrode ([`Mount::Sonotrode`]).
+    #[inline]
+    pub fn on_sonotrode(&self) -> bool {
+        self.mount == Mount::Sonotrode
+    }
 }
 
 fn one() -> f64 {
@@ -87,6 +119,7 @@ impl Part {
             translate_m: [0.0; 3],
             restitution,
             closes_top: false,
+            mount: Mount::Chamber,
             placed: Arc::new(placed),
         }
     }

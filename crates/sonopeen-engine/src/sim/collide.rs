@@ -240,6 +240,14 @@ impl Simulation {
                 self.kappa,
                 self.half_sigma,
             ),
+            // A moving triangle (a part on the sonotrode, w = ṡ ẑ) may move along its own
+            // plane: c_T scales the velocity relative to it, v′ = w + rule(v − w). The plate's
+            // plane and the static surfaces move along none, and keep the rule as it is.
+            _ if contact.triangle.is_some() && contact.velocity != [0.0; 3] => {
+                let w = contact.velocity;
+                let u = wall_rule(sub(v0, w), n, vn, c, ct);
+                [u[0] + w[0], u[1] + w[1], u[2] + w[2]]
+            }
             _ => wall_rule(v0, n, vn, c, ct),
         };
         let was_resting = self.resting[i];

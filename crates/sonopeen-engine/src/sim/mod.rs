@@ -571,8 +571,14 @@ impl Simulation {
         let cavity = config.domain.cavity();
         if !config.parts.is_empty() || cavity.is_some() {
             let cover_replaced = config.parts.iter().any(|p| p.closes_top);
-            sim.surfaces.features =
-                Features::new(&config.parts, cavity.as_ref(), cover_replaced, &sim.grid, sim.half_sigma);
+            sim.surfaces.features = Features::new(
+                &config.parts,
+                cavity.as_ref(),
+                cover_replaced,
+                &sim.grid,
+                sim.half_sigma,
+                config.sonotrode.amplitude_m,
+            );
         }
         sim.place(states, time);
         sim.renumber();
@@ -788,7 +794,8 @@ impl Simulation {
             }
             if !self.surfaces.features.is_empty() {
                 let cell = self.grid.index(self.ucell[i]).expect("a sphere's cell is in the grid");
-                if let Some((dist, _, _)) = self.surfaces.features.nearest_face(si.r, cell) {
+                let s = self.surfaces.plate.motion(t).0;
+                if let Some((dist, _, _)) = self.surfaces.features.nearest_face(si.r, cell, Some(s)) {
                     worst = worst.max((self.half_sigma - dist) / sigma);
                 }
             }

@@ -32,6 +32,10 @@ pub(super) fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f6
     (lo, hi)
 }
 
+/// Bound on the ramps walked for one feature of a part on the sonotrode
+/// ([`Simulation::mounted_time_of_impact`]).
+const MAX_MOUNTED_RAMPS: usize = 1 << 20;
+
 impl Simulation {
     /// Sphere i's earliest wall contact and which wall, from its own time stamp.
     pub(super) fn wall_time(&self, i: usize) -> Candidate {
@@ -170,6 +174,7 @@ impl Simulation {
             (lo, hi, chord)
         };
         let (mut lo, mut hi, mut chord) = window(best.t);
+        let stroke = self.surfaces.plate.amplitude() * (1.0 + 1e-9);
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
@@ -190,8 +195,9 @@ impl Simulation {
             {
                 continue;
             }
+            let moving = self.surfaces.features.is_moving(f);
             if let Some((a, b, reach)) = chord
-                && !self.surfaces.features.may_touch(f, a, b, reach)
+                && !self.surfaces.features.may_touch(f, a, b, if moving { reach + stroke } else { reach })
             {
                 continue;
             }
@@ -199,12 +205,75 @@ impl Simulation {
             // room for the rounding of best − t, so that no contact earlier than best is
             // missed), which ends a quartic's search early without moving its roots.
             let limit = t_max.min((best.t - p.t) * (1.0 + 4.0 * f64::EPSILON));
-            let tau = self.surfaces.features.time_of_impact(f, &flight, self.half_sigma, limit);
+            let tau = if moving {
+                self.mounted_time_of_impact(f, &flight, p.t, limit)
+            } else {
+                self.surfaces.features.time_of_impact(f, &flight, self.half_sigma, limit)
+            };
             if p.t + tau < best.t {
                 *best = Candidate::new(p.t + tau, Partner::FEATURE, f);
                 (lo, hi, chord) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
             }
         }
+    }
+
+    /// First contact within τ ∈ [0, t_max] of a sphere on `flight` (from its time stamp t0)
+    /// with feature f of a part on the sonotrode, which is at its place plus s(t) ẑ.
+    ///
+    /// On ramp k of the saw-tooth, s = s_k + v_k (t − t_k) is linear, so the centre's motion
+    /// relative to the feature, r(t) − s(t) ẑ, is a parabola with the same acceleration and
+    /// the velocity v − v_k ẑ: its contact on the ramp is the static feature's exact time of
+    /// impact ([`Features::time_of_impact`]) on that relative flight, over the ramp alone.
+    /// Ramps are walked only while the centre is within reach of the feature at some phase
+    /// ([`Features::within_reach`]); out of reach, the centre flies straight to where it comes
+    /// back ([`Features::reach_entry`]), as the plate's band is skipped (`crate::sonotrode`).
+    /// A flight past the feature therefore costs a few ramps, not one per 25 µs. A static
+    /// plate (A = 0) leaves a static feature.
+    pub(super) fn mounted_time_of_impact(&self, f: u32, flight: &Parabola, t0: f64, t_max: f64) -> f64 {
+        let (plate, features, radius) = (&self.surfaces.plate, &self.surfaces.features, self.half_sigma);
+        if plate.is_static() {
+            return features.time_of_impact(f, flight, radius, t_max);
+        }
+        let stroke = plate.amplitude();
+        let mut t = t0;
+        let mut ramp: Option<i64> = None;
+        let mut inside = features.within_reach(f, flight.r, radius, stroke);
+        for _ in 0..MAX_MOUNTED_RAMPS {
+            if !inside {
+                let tau = t - t0;
+                let (r, v) = flight.at(tau);
+                let dt =
+                    features.reach_entry(f, &Parabola { r, v, a: flight.a }, radius, stroke, t_max - tau);
+                if !(tau + dt <= t_max) {
+                    return f64::INFINITY;
+                }
+                t = t0 + (tau + dt);
+                ramp = None;
+            }
+            let k = ramp.unwrap_or_else(|| plate.ramp_index(t));
+            let t_lo = t.max(plate.ramp_start(k));
+            let t_end = plate.ramp_start(k + 1);
+            let tau = t_lo - t0;
+            if !(tau <= t_max) {
+                return f64::INFINITY;
+            }
+            let (r, v) = flight.at(tau);
+            let (s, vs) = plate.stroke_on_ramp(k, t_lo);
+            let relative = Parabola { r: [r[0], r[1], r[2] - s], v: [v[0], v[1], v[2] - vs], a: flight.a };
+            let span = (t_end - t_lo).min(t_max - tau);
+            let hit = features.time_of_impact(f, &relative, radius, span);
+            if hit <= span {
+                return tau + hit;
+            }
+            ramp = Some(k + 1);
+            t = t_end;
+            if !(t - t0 <= t_max) {
+                return f64::INFINITY;
+            }
+            inside = features.within_reach(f, flight.at(t - t0).0, radius, stroke);
+        }
+        // A centre within reach of one feature for 2^20 ramps (26 s): look again from there.
+        t - t0
     }
 
     /// First contact, before `t_end`, of a sphere sliding on the side wall with the faces
@@ -230,7 +299,7 @@ impl Simulation {
         for _ in 0..SLIDE_SEARCH_ITERATIONS {
             let (r, v) = self.at(i, tau);
             // The nearest face and the rate at which the distance to it changes.
-            let Some((dist, f, d)) = self.surfaces.features.nearest_face(r, cell) else { return };
+            let Some((dist, f, d)) = self.surfaces.features.nearest_face(r, cell, None) else { return };
             let rate = dot(d, v) / dist;
             let gap = dist - self.half_sigma;
             if gap <= tol && rate < 0.0 {

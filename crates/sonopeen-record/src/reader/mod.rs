@@ -66,7 +66,7 @@ pub struct Recording {
     config: Config,
     metadata: BTreeMap<String, String>,
     summary: Option<mcap::Summary>,
-    /// The file's format version (1 to 5).
+    /// The file's format version (1 to 7).
     version: u32,
     /// A prism's or mesh chamber's cavity, whose triangles its wall impacts name.
     cavity: Option<Arc<sonopeen_geometry::TriMesh>>,

@@ -59,7 +59,8 @@ pub struct ReplayEvent {
     pub v_i_after: [f64; 3],
     /// Velocity of sphere j just after (zero for a wall), m/s.
     pub v_j_after: [f64; 3],
-    /// The sonotrode's velocity at the event (zero for other kinds), m/s.
+    /// The sonotrode's velocity at the event, m/s: under the centre for a sonotrode impact,
+    /// and for an impact on a part on the sonotrode its stroke's (zero for other kinds).
     pub wall_velocity: f64,
     /// For a part impact, the contact point on the triangle hit (the point of it closest to
     /// the centre) and the unit normal from the centre into the part; zero otherwise.
@@ -88,7 +89,10 @@ impl ReplayEvent {
             Some(EventKind::SideWall) => (v[0] * r[0] + v[1] * r[1]) / (r[0] * r[0] + r[1] * r[1]).sqrt(),
             Some(EventKind::Cover) => v[2],
             Some(EventKind::Sonotrode) => self.wall_velocity - v[2],
-            Some(EventKind::Part) => v[0] * self.normal[0] + v[1] * self.normal[1] + v[2] * self.normal[2],
+            // Relative to the part, which moves at ṡ ẑ if it is on the sonotrode.
+            Some(EventKind::Part) => {
+                v[0] * self.normal[0] + v[1] * self.normal[1] + (v[2] - self.wall_velocity) * self.normal[2]
+            }
             None => f64::NAN,
         }
     }
@@ -399,17 +403,15 @@ impl<'a> Replayer<'a> {
         if kind == EventKind::Pair && i == j {
             return Err(self.rec.corrupt(format!("a pair event names sphere {i} twice")));
         }
+        // A part on the sonotrode (format 7) is at its place plus s(t) ẑ.
+        let mut mounted = false;
         let part = match r.part() {
             Some(k) => {
-                let mesh = &self
-                    .rec
-                    .config
-                    .parts
-                    .get(k)
-                    .ok_or_else(|| {
-                        self.rec.corrupt(format!("an impact names part {k}, which does not exist"))
-                    })?
-                    .placed;
+                let part = self.rec.config.parts.get(k).ok_or_else(|| {
+                    self.rec.corrupt(format!("an impact names part {k}, which does not exist"))
+                })?;
+                mounted = part.on_sonotrode();
+                let mesh = &part.placed;
                 if j as usize >= mesh.triangles.len() {
                     return Err(self.rec.corrupt(format!(
                         "an impact names triangle {j} of part {k}, which has {}",
@@ -454,9 +456,14 @@ impl<'a> Replayer<'a> {
         };
         // The contact as the engine found it: the closest point of the triangle to the centre
         // (a part's, or a prism's or mesh chamber's wall).
+        let stroke = if mounted { self.plate.motion(t) } else { (0.0, 0.0) };
         let (contact, normal) = match &part {
             Some(mesh) => {
-                let q = mesh.triangle(j).closest_point(r_i);
+                let q = if mounted {
+                    sonopeen_engine::parts::mounted_closest_point(&mesh.triangle(j), r_i, stroke.0)
+                } else {
+                    mesh.triangle(j).closest_point(r_i)
+                };
                 let d = [q[0] - r_i[0], q[1] - r_i[1], q[2] - r_i[2]];
                 let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
                 (q, d.map(|x| x / len))
@@ -554,8 +561,14 @@ impl<'a> Replayer<'a> {
             };
         }
         // The face's own velocity under the centre (format 6: with the amplitude's profile).
-        let wall_velocity =
-            if kind == EventKind::Sonotrode { self.plate.motion_at(r_i[0], r_i[1], t).1 } else { 0.0 };
+        // A part on the sonotrode moves with its centre's stroke (format 7).
+        let wall_velocity = if kind == EventKind::Sonotrode {
+            self.plate.motion_at(r_i[0], r_i[1], t).1
+        } else if mounted {
+            stroke.1
+        } else {
+            0.0
+        };
         self.time = t;
         let c = &mut self.current;
         c.record = r;
