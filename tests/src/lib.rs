@@ -103,18 +103,7 @@ pub mod meshes {
 
     /// The axis-aligned box [lo, hi], closed, normals outwards.
     pub fn cuboid(lo: [f64; 3], hi: [f64; 3]) -> TriMesh {
-        let v = (0..8)
-            .map(|k| {
-                [
-                    if k & 1 == 0 { lo[0] } else { hi[0] },
-                    if k & 2 == 0 { lo[1] } else { hi[1] },
-                    if k & 4 == 0 { lo[2] } else { hi[2] },
-                ]
-            })
-            .collect();
-        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
-        let t = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
-        TriMesh::new(v, t).expect("a box is a valid mesh")
+        TriMesh::cuboid(lo, hi)
     }
 
     /// A square plate of side `side` (two triangles, open) centred at `centre`, tilted by

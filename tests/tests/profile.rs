@@ -204,8 +204,8 @@ fn energy_is_the_plate_s_work(waveform: Waveform) {
 }
 
 /// What validation refuses, each naming the key: a profile that goes negative where a
-/// sphere can touch, a term above degree 4, a profile in the periodic box, and a chamber too
-/// low for the face's highest point.
+/// sphere can touch, a term above degree 4, a profile in the periodic box, a profile whose
+/// peak leaves no room under the cover, and a chamber too low for the face itself.
 #[test]
 fn bad_profiles_are_refused_by_name() {
     let field = |c: &Config| c.validate().unwrap_err().field;
@@ -218,10 +218,14 @@ fn bad_profiles_are_refused_by_name() {
     assert_eq!(field(&c), "sonotrode.profile.terms[0]");
     c.sonotrode.profile = droop_and_rock();
     c.validate().unwrap();
-    // A face that rises to 2 mm at its rim in a chamber 4.5 mm high.
+    // A face that rises to 2 mm at its rim in a chamber 4.5 mm high: its profile is too
+    // large (the uniform face of 1 mm would fit). In one 3.5 mm high, the chamber is too low
+    // for the face even without it.
     c.sonotrode.amplitude_m = 1e-3;
     c.sonotrode.profile = Profile::Droop { a2: 1.0, a4: 0.0, radius_m: None };
     c.domain = Domain::Chamber { radius_m: R, height_m: 0.0045 };
+    assert_eq!(field(&c), "sonotrode.profile");
+    c.domain = Domain::Chamber { radius_m: R, height_m: 0.0035 };
     assert_eq!(field(&c), "domain.height_m");
     let mut b = sonopeen_tests::periodic_box(100, 0.3);
     b.sonotrode.profile = droop_and_rock();

@@ -43,6 +43,8 @@ pub struct Options {
     pub materials: crate::dent::Materials,
     /// The coverage raster, rings, maps and uniformity cells.
     pub coverage: crate::coverage::CoverageOptions,
+    /// The Almen strips' raster, strain factor and exposures ([`crate::almen`]).
+    pub almen: crate::almen::Options,
 }
 
 impl Options {
@@ -62,6 +64,7 @@ impl Options {
             snapshot_s: None,
             materials: crate::dent::Materials::default(),
             coverage: crate::coverage::CoverageOptions::default(),
+            almen: crate::almen::Options::default(),
         }
     }
 }
@@ -545,9 +548,23 @@ pub fn analyse_with(
     });
     let (coverage_cover, coverage_sonotrode) = (coverage_cover?, coverage_sonotrode?);
     drop((dents_cover, dents_sonotrode));
-    for p in &mut parts {
+    for (p, part) in parts.iter_mut().zip(&cfg.parts) {
         p.finish();
         p.coverage = Some(crate::part_coverage::part_coverage(p, w.from, covered_s, &options.coverage)?);
+        // An Almen strip: its arc height at every exposure, from its dents in time order.
+        if let Some(kind) = part.almen {
+            progress("almen strip", w.to);
+            p.almen = Some(crate::almen::saturation(
+                kind,
+                &p.dents,
+                |q| part.unplace(q),
+                0.5 * sigma,
+                &options.materials.for_part(part),
+                w.from,
+                w.from + covered_s,
+                &options.almen,
+            ));
+        }
         p.dents = Vec::new();
     }
     // The z profile is the (r, z) grid summed over r: the same samples in the same z bins.

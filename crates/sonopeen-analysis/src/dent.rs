@@ -73,6 +73,20 @@ impl Material {
         }
     }
 
+    /// An Almen strip (SAE J442): SAE 1070 spring steel hardened to 44–50 HRC (the A and C
+    /// strips; the N strip's 72.5–76.0 HRA is the same range, ASTM E140). At HRC 47, the
+    /// range's middle, HV 471 (ASTM E140): p_d = 4.62 GPa, Tabor's mean pressure, Y = 1.54
+    /// GPa; E = 207 GPa, ν = 0.29 (carbon spring steel, ASM Handbook vol. 1).
+    pub fn almen_strip() -> Material {
+        Material {
+            name: "SAE 1070 spring steel, Almen strip (SAE J442, HRC 47)".into(),
+            dynamic_hardness_pa: 4.62e9,
+            youngs_modulus_pa: 207e9,
+            poisson_ratio: 0.29,
+            source: "SAE J442: SAE 1070 at 44–50 HRC; HV 471 at HRC 47 (ASTM E140); E, ν of carbon spring steel (ASM Handbook vol. 1)".into(),
+        }
+    }
+
     /// Yield strength Y = p_d / 3, Pa.
     pub fn yield_strength_pa(&self) -> f64 {
         self.dynamic_hardness_pa / CONSTRAINT_FACTOR
@@ -223,6 +237,16 @@ impl Materials {
     /// A part's material: its own, or the cover's.
     pub fn part(&self, name: &str) -> &Material {
         self.parts.get(name).unwrap_or(&self.cover)
+    }
+
+    /// A part's material: its own if the file names it, else an Almen strip's for a strip
+    /// ([`Material::almen_strip`]), else the cover's.
+    pub fn for_part(&self, part: &sonopeen_engine::Part) -> Material {
+        match (self.parts.get(&part.name), part.almen) {
+            (Some(m), _) => m.clone(),
+            (None, Some(_)) => Material::almen_strip(),
+            (None, None) => self.cover.clone(),
+        }
     }
 
     /// Part names in the file that the recording has no part of: a misspelt name would

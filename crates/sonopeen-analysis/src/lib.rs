@@ -24,6 +24,7 @@
 #![forbid(unsafe_code)]
 
 pub mod accumulators;
+pub mod almen;
 pub mod analyses;
 pub mod coverage;
 pub mod dent;

@@ -47,6 +47,8 @@ pub struct PartImpacts {
     pub dents: Vec<PartDent>,
     /// Its coverage, once the window is read ([`crate::part_coverage`]).
     pub coverage: Option<PartCoverage>,
+    /// For an Almen strip: its saturation curve and intensity ([`crate::almen`]).
+    pub almen: Option<crate::almen::Saturation>,
     /// Over the whole part.
     pub v_normal: Distribution,
     pub angle: Distribution,
@@ -95,6 +97,7 @@ impl PartImpacts {
             sum_energy_j: vec![0.0; n],
             sum_normal_energy_j: vec![0.0; n],
             sum_dent_area_m2: vec![0.0; n],
+            almen: None,
             dents: Vec::new(),
             coverage: None,
             v_normal: Distribution::new(
@@ -429,6 +432,7 @@ impl PartImpacts {
             t98_exposed_s: self.coverage.as_ref().and_then(|c| c.t98_exposed_s),
             t98_exposed_extrapolated: self.coverage.as_ref().is_some_and(|c| c.t98_exposed_extrapolated),
             unexposed_area_share: self.coverage.as_ref().map_or(f64::NAN, |c| c.unexposed_area_share),
+            almen: self.almen.as_ref().map(|s| s.headline()),
         }
     }
 }
@@ -442,6 +446,9 @@ pub struct PartHeadline {
     /// Whether it stands on the sonotrode and moves with it: a shaped sonotrode's tip, whose
     /// impacts are the sonotrode's on that part of it.
     pub on_sonotrode: bool,
+    /// For an Almen strip: its intensity and saturation ([`crate::almen`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub almen: Option<crate::almen::AlmenHeadline>,
     pub triangles: usize,
     pub area_mm2: f64,
     pub impacts: u64,

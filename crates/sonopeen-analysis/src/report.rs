@@ -114,6 +114,10 @@ pub fn tables(a: &Analysis) -> Result<Vec<(String, DataFrame)>, AnalysisError> {
         out.push(("sonotrode_drive_map".to_string(), d.map_table()?));
     }
     for part in &a.parts {
+        if let Some(s) = &part.almen {
+            out.push((format!("almen_{}_saturation", part.name), s.table()?));
+            out.push((format!("almen_{}_stress", part.name), s.stress_table()?));
+        }
         out.push((format!("part_{}_triangles", part.name), part.table()?));
         out.push((format!("part_{}_v_normal", part.name), dist_frame("v_normal_m_s", &part.v_normal)?));
         out.push((format!("part_{}_angle", part.name), dist_frame("angle_deg", &part.angle)?));
@@ -406,6 +410,9 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
         write_coverage(c, label, dir, &mut files)?;
     }
     for part in &a.parts {
+        if let Some(s) = &part.almen {
+            write_almen(&part.name, s, label, dir, &mut files)?;
+        }
         let stem = |what: &str| p(&format!("part_{}_{what}", part.name));
         fig(
             figures::part_map(
@@ -522,6 +529,100 @@ fn time_text(t: Option<f64>, extrapolated: bool) -> String {
 /// The figures of one surface's coverage (its tables are in [`tables`]): the coverage curve
 /// with the Avrami estimate, maps at several times, t98 per ring, the dose map, the energy
 /// distribution.
+/// An Almen strip's saturation curve (SAE J443): the model's arc heights at each exposure
+/// (points), both fits (lines), and the saturation point T on each, with its intensity; and
+/// the released strip's residual stress through its depth.
+fn write_almen(
+    name: &str,
+    s: &crate::almen::Saturation,
+    label: &str,
+    dir: &Path,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), AnalysisError> {
+    let stem = |what: &str| dir.join(format!("almen_{name}_{what}"));
+    let t: Vec<f64> = s.curve.iter().map(|e| e.t_s).collect();
+    let mut series = vec![Series {
+        label: format!("arc height of the {} strip, sonopeen's impacts", s.strip),
+        x: t.clone(),
+        y: s.curve.iter().map(|e| 1e3 * e.arc_height_m).collect(),
+        err: None,
+        dashed: false,
+        markers: true,
+        colour: Some(0),
+    }];
+    // The fits drawn on to 2T where the exposure stops short of it: beyond the last point
+    // they extrapolate (and the summary says whether the exposure reached 2T).
+    let t_end = t.last().copied().unwrap_or(1.0);
+    let reach = [&s.two_parameter, &s.three_parameter]
+        .iter()
+        .filter_map(|f| f.map(|f| 2.0 * f.saturation_s))
+        .fold(t_end, f64::max)
+        .min(100.0 * t_end);
+    let dense: Vec<f64> = (0..=400).map(|k| reach * k as f64 / 400.0).collect();
+    for (fit, what, colour) in [
+        (&s.two_parameter, "two-parameter fit A(1 − e^(−Bt))", 1),
+        (&s.three_parameter, "three-parameter fit A(1 − e^(−Bt^C))", 2),
+    ] {
+        let Some(f) = fit else { continue };
+        series.push(Series {
+            label: format!(
+                "{what}: T = {:.3} s, intensity {:.4} mm{}{}",
+                f.saturation_s,
+                1e3 * f.intensity_m,
+                s.strip,
+                if 2.0 * f.saturation_s > t_end { " (extrapolated)" } else { "" }
+            ),
+            x: dense.clone(),
+            y: dense.iter().map(|&x| 1e3 * f.at(x)).collect(),
+            err: None,
+            dashed: colour == 2,
+            markers: false,
+            colour: Some(colour),
+        });
+        series.push(Series {
+            label: format!("T, {what}"),
+            x: vec![f.saturation_s, f.saturation_s],
+            y: vec![0.0, 1e3 * f.intensity_m],
+            err: None,
+            dashed: true,
+            markers: false,
+            colour: Some(colour),
+        });
+    }
+    fig(
+        figures::line_chart(
+            &stem("saturation"),
+            &format!("Saturation curve of the Almen {} strip {name} ({label})", s.strip),
+            "exposure time t (s)",
+            "arc height h (mm)",
+            &series,
+            true,
+        ),
+        files,
+        "Almen saturation curve",
+    )?;
+    fig(
+        figures::line_chart(
+            &stem("stress"),
+            &format!("Residual stress through the released {} strip {name} ({label})", s.strip),
+            "depth below the peened face (mm)",
+            "in-plane residual stress σ (MPa)",
+            &[Series {
+                label: "σ(z), plate theory on the model's induced strain".into(),
+                x: s.stress_depth_m.iter().map(|z| 1e3 * z).collect(),
+                y: s.stress_pa.iter().map(|x| 1e-6 * x).collect(),
+                err: None,
+                dashed: false,
+                markers: false,
+                colour: Some(0),
+            }],
+            false,
+        ),
+        files,
+        "Almen strip stress",
+    )
+}
+
 fn write_coverage(
     c: &crate::coverage::SurfaceCoverage,
     label: &str,

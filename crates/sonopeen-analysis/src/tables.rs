@@ -255,7 +255,7 @@ impl Dents {
             cover: model(&m.cover),
             sonotrode: model(&m.sonotrode),
             side_wall: model(&m.side_wall),
-            parts: rec.config().parts.iter().map(|p| model(m.part(&p.name))).collect(),
+            parts: rec.config().parts.iter().map(|p| model(&m.for_part(p))).collect(),
         }
     }
 }

@@ -979,3 +979,34 @@ fn a_rocking_sonotrode_s_amplitude_and_power_are_reported_over_its_face() {
     assert!((d.power_w_m2 - total / (area * 0.5)).abs() < 1e-9 * d.power_w_m2);
     std::fs::remove_file(&path).ok();
 }
+
+/// An Almen strip in a real recording (the A strip in the cover of Table 1's chamber widened to
+/// R = 45 mm): the report writes its saturation curve and its stress; the arc height grows with
+/// the exposure, every impact on its face is in the strip's frame on the face, and the released
+/// strip's stress balances.
+#[test]
+fn an_almen_strip_in_the_cover_gives_a_growing_arc_height_and_a_balanced_stress() {
+    let path = record_preset("table1-r45-almen-a", 0.3, 1.0, "almen.mcap", &RecorderOptions::default());
+    let rec = Recording::open(&path).unwrap();
+    let w = Window::after_warmup(&rec);
+    let a = analyse(&rec, &Options::paper(w), |_, _| {}).unwrap();
+    let strip = a.parts[0].almen.as_ref().expect("the strip's saturation curve");
+    assert_eq!(strip.strip, "A");
+    assert!(strip.impacts > 1000, "{} impacts on the strip", strip.impacts);
+    assert!(strip.curve.len() >= 8, "{} exposures", strip.curve.len());
+    for pair in strip.curve.windows(2) {
+        assert!(pair[1].arc_height_m >= pair[0].arc_height_m && pair[1].t_s > pair[0].t_s, "{pair:?}");
+    }
+    let end = strip.curve.last().unwrap();
+    assert!(end.arc_height_m > 0.0 && (end.t_s - w.duration()).abs() < 1e-9 * w.duration(), "{end:?}");
+    assert!(strip.deepest_zone_m > 0.0 && strip.deepest_zone_m < 0.2 * strip.thickness_m);
+    assert!(strip.stress_force_n_m.abs() < 1e-12 * strip.stress_scale_n_m);
+    assert!(strip.stress_pa[0] < 0.0, "the peened face is in compression");
+    let dir = temp("almen-out");
+    let files = report::write_one(&a, "almen", &dir).unwrap();
+    for what in ["almen_almen-a_saturation.png", "almen_almen-a_saturation.csv", "almen_almen-a_stress.svg"] {
+        assert!(files.iter().any(|f| f.ends_with(what)), "{what} not written");
+    }
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(summary.contains("\"almen\"") && summary.contains("intensity_mm"), "summary without the strip");
+}

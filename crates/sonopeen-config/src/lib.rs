@@ -151,7 +151,21 @@ enum MeshBase {
 /// the configuration gives one (and records it otherwise), and places its triangles.
 fn read_meshes(config: &mut Config, base: &MeshBase) -> Result<(), Error> {
     for (k, part) in config.parts.iter_mut().enumerate() {
-        let raw = read_mesh(&format!("parts[{k}].mesh"), &part.mesh, &mut part.mesh_sha256, base)?;
+        // An Almen strip is SAE J442's box, from its type: no file.
+        let raw = match part.almen {
+            Some(strip) if part.mesh.is_empty() => strip.mesh(),
+            Some(strip) => {
+                return Err(Error::Mesh {
+                    field: format!("parts[{k}].mesh"),
+                    file: part.mesh.clone(),
+                    why: format!(
+                        "an Almen strip (almen = \"{}\") is SAE J442's strip, built from its type: give no mesh",
+                        strip.letter()
+                    ),
+                });
+            }
+            None => read_mesh(&format!("parts[{k}].mesh"), &part.mesh, &mut part.mesh_sha256, base)?,
+        };
         part.placed = Arc::new(part.place(&raw));
     }
     if let Domain::Mesh(m) = &mut config.domain {

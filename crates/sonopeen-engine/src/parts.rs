@@ -22,7 +22,7 @@ use sonopeen_geometry::vector::{Vec3, cross, dot, norm, sub};
 use sonopeen_geometry::{Parabola, TriMesh};
 use std::sync::Arc;
 
-pub use crate::config::part::{LengthUnit, Mount, Part, place};
+pub use crate::config::part::{AlmenStrip, LengthUnit, Mount, Part, place};
 pub use crate::math::hold_acceleration;
 
 /// Whether the edge p₀p₁ shared by the two triangles `around` stands out into the gas (on

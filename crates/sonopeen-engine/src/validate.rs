@@ -169,6 +169,19 @@ impl Config {
                     ));
                 }
                 let min_h = sigma + peak;
+                // A face that would fit without its profile, but not with it: the profile's
+                // peak is what is too large, and the refusal names it.
+                if height_m <= min_h && height_m > sigma + s.amplitude_m {
+                    return Err(err(
+                        "sonotrode.profile",
+                        peak,
+                        format!(
+                            "the face's highest point, A₀ max P (this value, m), must leave a sphere room under the \
+                             cover: A₀ max P < domain.height_m − shot.diameter_m = {} m",
+                            shown(height_m - sigma)
+                        ),
+                    ));
+                }
                 if height_m <= min_h {
                     return Err(err(
                         "domain.height_m",
@@ -649,6 +662,18 @@ impl Config {
             }
             if part.on_sonotrode() {
                 self.validate_mount(k)?;
+            }
+            if let Some(strip) = part.almen {
+                let field = format!("{field}.almen");
+                let refuse = |why: &str| Err(err(&field, strip.letter(), why.to_string()));
+                if part.unit != LengthUnit::Metre || part.scale != 1.0 {
+                    return refuse("an Almen strip is SAE J442's, in metres: leave unit and scale out");
+                }
+                if part.on_sonotrode() || part.closes_top {
+                    return refuse(
+                        "an Almen strip is held in the chamber, facing the shot: no mount or closes_top",
+                    );
+                }
             }
             if part.closes_top {
                 if self.parts[..k].iter().any(|p| p.closes_top) {

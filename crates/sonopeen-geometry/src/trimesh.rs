@@ -240,6 +240,24 @@ impl TriMesh {
         total / (4.0 * std::f64::consts::PI)
     }
 
+    /// The closed surface of the axis-aligned box [lo, hi], normals outwards: its eight
+    /// corners (vertex k at lo or hi on axis a as bit a of k is 0 or 1), each face two
+    /// triangles.
+    pub fn cuboid(lo: Vec3, hi: Vec3) -> TriMesh {
+        let vertices = (0..8)
+            .map(|k| {
+                [
+                    if k & 1 == 0 { lo[0] } else { hi[0] },
+                    if k & 2 == 0 { lo[1] } else { hi[1] },
+                    if k & 4 == 0 { lo[2] } else { hi[2] },
+                ]
+            })
+            .collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let triangles = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        TriMesh { vertices, triangles }
+    }
+
     /// The closed surface of a right prism over a regular polygon with `sides` sides and
     /// circumradius `circumradius`, from z = 0 to z = `height`, normals outwards: vertex k
     /// of each ring at angle θ₀ + 2πk/n. Each side is two triangles; the bottom and the top

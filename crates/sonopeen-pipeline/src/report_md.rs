@@ -51,8 +51,12 @@ pub(crate) fn headline_value(
     let text = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)?;
     let mut node = &v["headline"];
+    // A number indexes a list (`parts.0.almen.intensity_mm`: the first part's).
     for part in field.split('.') {
-        node = &node[part];
+        node = match part.parse::<usize>() {
+            Ok(k) if node.is_array() => &node[k],
+            _ => &node[part],
+        };
     }
     Ok(node.clone())
 }

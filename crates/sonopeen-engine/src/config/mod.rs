@@ -24,7 +24,7 @@ pub mod part;
 pub use error::{ConfigError, shown};
 pub(crate) use limits::MAX_RAMPS;
 pub use limits::*;
-pub use part::{LengthUnit, Mount, Part};
+pub use part::{AlmenStrip, LengthUnit, Mount, Part};
 
 impl Config {
     /// Whether the shot spins: some law (the pairs', a wall's, the sonotrode's or a part's)

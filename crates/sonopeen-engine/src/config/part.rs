@@ -18,13 +18,16 @@ pub struct Part {
     /// The part's name, as analyses report it and in their file names
     /// (`part_<name>_triangles.csv`): a name by [`sonopeen_names::check`]'s rule.
     pub name: String,
-    /// The mesh file, STL (binary or ASCII) or Wavefront OBJ, as the configuration gives it.
+    /// The mesh file, STL (binary or ASCII) or Wavefront OBJ, as the configuration gives it
+    /// (none for an Almen strip, [`Part::almen`], whose mesh is the strip's).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
     pub mesh: String,
     /// SHA-256 of the mesh file, hexadecimal: set when the file is read; if the configuration
     /// gives one, the file must match it.
     #[serde(default, skip_serializing_if = "String::is_empty")]
     pub mesh_sha256: String,
-    /// The unit of the file's coordinates.
+    /// The unit of the file's coordinates (metres if not given).
+    #[serde(default)]
     pub unit: LengthUnit,
     /// Uniform scale applied to the file's coordinates (after the unit).
     #[serde(default = "one")]
@@ -51,10 +54,60 @@ pub struct Part {
     /// so (FORMAT.md, version 7).
     #[serde(default, skip_serializing_if = "Mount::is_chamber")]
     pub mount: Mount,
+    /// The part is an Almen strip of SAE J442 in its holder (issue 31): its mesh is the
+    /// strip's box ([`AlmenStrip::mesh`], no file), placed by `rotate_deg` and
+    /// `translate_m`, its peened face the box's z = 0 side. The analyses read its arc height
+    /// from the impacts on that face.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub almen: Option<AlmenStrip>,
     /// The triangles as placed: metres, chamber frame (z up from the sonotrode's mean
     /// surface).
     #[serde(skip)]
     pub placed: Arc<TriMesh>,
+}
+
+/// The Almen strips of SAE J442 (*Test Strip, Holder, and Gage for Shot Peening*): 76.2 mm
+/// (3.00 in) long and 19.05 mm (0.750 in) wide, of SAE 1070 spring steel, in three
+/// thicknesses: N 0.79 mm (0.031 in), A 1.29 mm (0.051 in), C 2.39 mm (0.094 in).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AlmenStrip {
+    N,
+    A,
+    C,
+}
+
+impl AlmenStrip {
+    /// Length, m (SAE J442: 3.00 in).
+    pub const LENGTH_M: f64 = 0.0762;
+    /// Width, m (SAE J442: 0.750 in).
+    pub const WIDTH_M: f64 = 0.01905;
+
+    /// Thickness, m (SAE J442: N 0.031 in, A 0.051 in, C 0.094 in).
+    pub fn thickness_m(self) -> f64 {
+        match self {
+            AlmenStrip::N => 0.79e-3,
+            AlmenStrip::A => 1.29e-3,
+            AlmenStrip::C => 2.39e-3,
+        }
+    }
+
+    /// The letter an intensity is written with (0.20 mmA).
+    pub fn letter(self) -> &'static str {
+        match self {
+            AlmenStrip::N => "N",
+            AlmenStrip::A => "A",
+            AlmenStrip::C => "C",
+        }
+    }
+
+    /// The strip in its own frame: x along its length, y across, z through its thickness,
+    /// [−L/2, L/2] × [−W/2, W/2] × [0, t]; its peened face is z = 0, facing −z.
+    pub fn mesh(self) -> TriMesh {
+        TriMesh::cuboid(
+            [-0.5 * Self::LENGTH_M, -0.5 * Self::WIDTH_M, 0.0],
+            [0.5 * Self::LENGTH_M, 0.5 * Self::WIDTH_M, self.thickness_m()],
+        )
+    }
 }
 
 /// What a part is fixed to ([`Part::mount`]).
@@ -87,9 +140,10 @@ fn one() -> f64 {
 }
 
 /// The unit of a mesh file's coordinates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum LengthUnit {
     #[serde(rename = "m")]
+    #[default]
     Metre,
     #[serde(rename = "mm")]
     Millimetre,
@@ -120,6 +174,7 @@ impl Part {
             restitution,
             closes_top: false,
             mount: Mount::Chamber,
+            almen: None,
             placed: Arc::new(placed),
         }
     }
@@ -129,6 +184,16 @@ impl Part {
     /// roll about x first).
     pub fn place(&self, file_mesh: &TriMesh) -> TriMesh {
         place(file_mesh, self.unit, self.scale, self.rotate_deg, self.translate_m)
+    }
+
+    /// A point of the chamber in the file's frame (the inverse of [`Part::place`]):
+    /// x = Rᵀ (p − T) / (s u). For an Almen strip, the strip's own frame.
+    pub fn unplace(&self, p: [f64; 3]) -> [f64; 3] {
+        let [rx, ry, rz] = self.rotate_deg.map(f64::to_radians);
+        let rotation = nalgebra::Rotation3::from_euler_angles(rx, ry, rz);
+        let q = rotation.inverse() * (nalgebra::Vector3::from(p) - nalgebra::Vector3::from(self.translate_m))
+            / (self.scale * self.unit.metres());
+        [q[0], q[1], q[2]]
     }
 }
 
