@@ -347,6 +347,15 @@ pub struct Saturation {
     /// h(2t) ≤ 1.1 h(t), and h(t).
     pub discrete_saturation_s: Option<f64>,
     pub discrete_intensity_m: Option<f64>,
+    /// The closed form of the same rule ([`Overlap`]) for the face's impacts taken as
+    /// uniform at their mean rate: its arc height at each exposure, m, and its own T and
+    /// h(T), solved on it (no fit, no extrapolation of a fit).
+    pub closed_form_m: Vec<f64>,
+    /// The closed form (t s, h m) on to [`Saturation::drawn_to_s`], where the figure draws it
+    /// beside the fits.
+    pub closed_form_curve: Vec<(f64, f64)>,
+    pub closed_form_saturation_s: Option<f64>,
+    pub closed_form_intensity_m: Option<f64>,
     /// Impacts on the peened face, and the share of them that left no dent.
     pub impacts: u64,
     pub without_dent: u64,
@@ -365,6 +374,21 @@ pub struct Saturation {
 }
 
 impl Saturation {
+    /// Points of the drawn curves.
+    pub const DRAWN_POINTS: usize = 400;
+
+    /// How far the figure draws the fits and the closed form: on to the fits' 2T where the
+    /// exposure stops short of it (beyond the last point they extrapolate, and the summary says
+    /// whether the exposure reached 2T), at most 100 times the exposure.
+    pub fn drawn_to_s(&self) -> f64 {
+        let t_end = self.curve.last().map_or(1.0, |e| e.t_s);
+        [&self.two_parameter, &self.three_parameter]
+            .iter()
+            .filter_map(|f| f.map(|f| 2.0 * f.saturation_s))
+            .fold(t_end, f64::max)
+            .min(100.0 * t_end)
+    }
+
     /// The saturation curve: exposure (s), arc height (mm), impacts so far, the share of the
     /// face reached, and both fits at each exposure (mm).
     pub fn table(&self) -> polars::prelude::PolarsResult<polars::prelude::DataFrame> {
@@ -382,6 +406,7 @@ impl Saturation {
             "arc_height_c_mm" => self.curve.iter().map(|e| 1e3 * e.arc_height_nac_m[2]).collect::<Vec<f64>>(),
             "fit_two_parameter_mm" => at(&self.two_parameter),
             "fit_three_parameter_mm" => at(&self.three_parameter),
+            "closed_form_mm" => self.closed_form_m.iter().map(|h| 1e3 * h).collect::<Vec<f64>>(),
         )
     }
 
@@ -406,6 +431,8 @@ impl Saturation {
             intensity_three_parameter_mm: intensity(&self.three_parameter),
             saturation_three_parameter_s: self.three_parameter.map(|f| f.saturation_s),
             intensity_discrete_mm: self.discrete_intensity_m.map(|h| 1e3 * h),
+            intensity_closed_form_mm: self.closed_form_intensity_m.map(|h| 1e3 * h),
+            saturation_closed_form_s: self.closed_form_saturation_s,
             saturation_discrete_s: self.discrete_saturation_s,
             saturated_within_exposure: self
                 .two_parameter
@@ -432,6 +459,9 @@ pub struct AlmenHeadline {
     pub saturation_three_parameter_s: Option<f64>,
     pub intensity_discrete_mm: Option<f64>,
     pub saturation_discrete_s: Option<f64>,
+    /// On the closed form of the same impacts at their mean rate ([`Overlap`]).
+    pub intensity_closed_form_mm: Option<f64>,
+    pub saturation_closed_form_s: Option<f64>,
     /// Whether the exposure reached 2T, so that h(2T) was recorded and not extrapolated.
     pub saturated_within_exposure: bool,
     pub mean_dent_radius_mm: f64,
@@ -478,12 +508,14 @@ pub fn saturation(
     let mut strip = Strip::new(kind, options.raster_m);
     let mut curve = Vec::with_capacity(times.len());
     let (mut next, mut without_dent, mut sum_a, mut sum_strain, mut dented) = (0usize, 0u64, 0.0, 0.0, 0u64);
+    let mut sources = Vec::with_capacity(on_face.len());
     for &t in &times {
         while next < on_face.len() && on_face[next].0 - from_s <= t {
             let (_, u, v, a) = on_face[next];
             if a > 0.0 {
                 let s = source(a, shot_radius_m, strip_material, options.strain_factor);
                 strip.impact(u, v, s);
+                sources.push(s);
                 sum_a += a;
                 sum_strain += s.strain;
                 dented += 1;
@@ -508,7 +540,19 @@ pub fn saturation(
     let stress_pa = strip.residual_stress(strip_material, &stress_depth_m);
     let (stress_force_n_m, stress_moment_n, stress_scale_n_m) = strip.stress_balance(strip_material);
     let points: Vec<(f64, f64)> = curve.iter().map(|e| (e.t_s, e.arc_height_m)).collect();
-    Saturation {
+    // The closed form at the face's mean rate of impacts (those without a dent included: they
+    // arrive but strain nothing).
+    let face_area = AlmenStrip::LENGTH_M * AlmenStrip::WIDTH_M;
+    sources.extend(std::iter::repeat_n(Source { a_m: 0.0, c_m: 0.0, strain: 0.0 }, without_dent as usize));
+    let overlap =
+        Overlap::new(kind, &sources, sources.len() as f64 / (face_area * span.max(f64::MIN_POSITIVE)));
+    let closed_form_m = curve.iter().map(|e| overlap.arc_height_m(e.t_s)).collect();
+    let closed = overlap.saturation();
+    let mut saturation = Saturation {
+        closed_form_m,
+        closed_form_curve: Vec::new(),
+        closed_form_saturation_s: closed.map(|c| c.0),
+        closed_form_intensity_m: closed.map(|c| c.1),
         strip: kind.letter(),
         thickness_m: t,
         material: strip_material.name.clone(),
@@ -528,7 +572,15 @@ pub fn saturation(
         stress_force_n_m,
         stress_moment_n,
         stress_scale_n_m,
-    }
+    };
+    let reach = saturation.drawn_to_s();
+    saturation.closed_form_curve = (0..=Saturation::DRAWN_POINTS)
+        .map(|k| {
+            let t = reach * k as f64 / Saturation::DRAWN_POINTS as f64;
+            (t, overlap.arc_height_m(t))
+        })
+        .collect();
+    saturation
 }
 
 /// The shop's 10 % rule (J443) on exposures spaced by 2^(1/m): the first point t whose 2t
@@ -634,6 +686,171 @@ fn golden(x0: &mut f64, x1: &mut f64, f: impl Fn(f64) -> f64) {
     (*x0, *x1) = (a, b);
 }
 
+/// The strongest-column rule in closed form, for a strip that sees impacts arriving
+/// uniformly at `rate` per m² and s with the stress sources of a sample (a Poisson field of
+/// marked impacts): a point's column moment M exceeds x unless no impact within the radius
+/// r(x) where its own column exceeds x has arrived, so
+///
+///   E[M](t) = ∫₀^∞ (1 − e^{−rate t ⟨A(x)⟩}) dx,   ⟨A(x)⟩ = mean of π (c² − d(x)²)₊,
+///
+/// with d(x) = (t_s − √(t_s² − 8x/ε))/2 the depth whose moment ε d (t_s − d)/2 is x (on the
+/// strip of thickness t_s, columns thinner than t_s/2). The strip's arc height is then that
+/// of the raster's mean moment ([`Strip::arc_height_m`]), and the curve is smooth in t: its
+/// saturation point is solved on it, with no fit. It is what places a virtual strip on each
+/// triangle of a part ([`intensity_over_part`]).
+pub struct Overlap {
+    kind: AlmenStrip,
+    rate_per_m2_s: f64,
+    /// Moments x at the midpoints of the quadrature over [0, x_max], and ⟨A(x)⟩ there.
+    dx: f64,
+    area_m2: Vec<f64>,
+}
+
+impl Overlap {
+    /// Quadrature nodes over the moments.
+    const NODES: usize = 512;
+
+    pub fn new(kind: AlmenStrip, sources: &[Source], rate_per_m2_s: f64) -> Overlap {
+        let t = kind.thickness_m();
+        let column = |s: &Source, d: f64| s.strain * d * (t - d) / 2.0;
+        let x_max = sources.iter().map(|s| column(s, s.c_m.min(0.5 * t))).fold(0.0, f64::max);
+        let dx = x_max / Self::NODES as f64;
+        let area_m2 = (0..Self::NODES)
+            .map(|k| {
+                let x = (k as f64 + 0.5) * dx;
+                let sum: f64 = sources
+                    .iter()
+                    .filter(|s| s.strain > 0.0)
+                    .map(|s| {
+                        let disc = t * t - 8.0 * x / s.strain;
+                        if disc < 0.0 {
+                            return 0.0;
+                        }
+                        let d = 0.5 * (t - disc.sqrt());
+                        std::f64::consts::PI * (s.c_m * s.c_m - d * d).max(0.0)
+                    })
+                    .sum();
+                sum / sources.len().max(1) as f64
+            })
+            .collect();
+        Overlap { kind, rate_per_m2_s, dx, area_m2 }
+    }
+
+    /// The arc height after an exposure t, m.
+    pub fn arc_height_m(&self, t_s: f64) -> f64 {
+        let t = self.kind.thickness_m();
+        let moment: f64 =
+            self.area_m2.iter().map(|a| 1.0 - (-self.rate_per_m2_s * t_s * a).exp()).sum::<f64>() * self.dx;
+        let [a, b] = GAUGE_HALF_SIDES_M;
+        0.5 * 12.0 / t.powi(3) * moment * (a * a + b * b)
+    }
+
+    /// J443's saturation point on the curve itself, T with h(2T) = 1.1 h(T), and h(T): the
+    /// ratio h(2t)/h(t) falls from 2 (the linear rise) to 1 (saturated), so T is bisected on
+    /// log t. None without a moment.
+    pub fn saturation(&self) -> Option<(f64, f64)> {
+        if !(self.dx > 0.0 && self.rate_per_m2_s > 0.0) {
+            return None;
+        }
+        let excess = |log_t: f64| {
+            let t = log_t.exp();
+            self.arc_height_m(2.0 * t) - 1.1 * self.arc_height_m(t)
+        };
+        let (mut lo, mut hi) = ((1e-9f64).ln(), (1e12f64).ln());
+        if !(excess(lo) > 0.0 && excess(hi) <= 0.0) {
+            return None;
+        }
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if excess(mid) > 0.0 { lo = mid } else { hi = mid }
+        }
+        let t = (0.5 * (lo + hi)).exp();
+        Some((t, self.arc_height_m(t)))
+    }
+}
+
+/// Impacts on a triangle below this give no virtual strip there (NaN).
+pub const MIN_IMPACTS_FOR_A_STRIP: usize = 20;
+
+/// The intensity an A strip would show on each triangle of a part, from the impacts that
+/// triangle received (the "intensity over a part"): each impact's dent on the strip's
+/// material at its recorded normal speed, losing the energy of steel on steel (Table 1's
+/// law for spheres, eq (5): c0 = 0.91, v0 = 1.2 m/s, as the strip presets take), its stress
+/// source, and [`Overlap`] at the triangle's measured rate per area; its saturation point and
+/// intensity on that curve. `dents` are the part's, `area_m2` its triangles', `model` the
+/// shot on the strip's material `strip`.
+pub fn intensity_over_part(
+    dents: &[PartDent],
+    area_m2: &[f64],
+    duration_s: f64,
+    model: &DentModel,
+    strip: &Material,
+    strain_factor: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let n = area_m2.len();
+    let steel = sonopeen_engine::config::RestitutionLaw::Threshold {
+        c0: 0.91,
+        v0_m_s: 1.2,
+        tangential: 1.0,
+        friction: None,
+    };
+    let mut sources: Vec<Vec<Source>> = vec![Vec::new(); n];
+    for d in dents {
+        let k = d.triangle as usize;
+        if k >= n {
+            continue;
+        }
+        let v = d.v_n as f64;
+        let dent = model.dent(v, steel.normal(v) * v);
+        sources[k].push(source(0.5 * dent.diameter_m, model.radius_m, strip, strain_factor));
+    }
+    let mut intensity = vec![f64::NAN; n];
+    let mut saturation = vec![f64::NAN; n];
+    for k in 0..n {
+        if sources[k].len() < MIN_IMPACTS_FOR_A_STRIP || !(area_m2[k] > 0.0 && duration_s > 0.0) {
+            continue;
+        }
+        let rate = sources[k].len() as f64 / (area_m2[k] * duration_s);
+        if let Some((t, h)) = Overlap::new(AlmenStrip::A, &sources[k], rate).saturation() {
+            (saturation[k], intensity[k]) = (t, h);
+        }
+    }
+    (intensity, saturation)
+}
+
+/// The intensity over a part in a summary: area-weighted mean, least and largest over the
+/// triangles with a value, mmA, and the share of the area that has one.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct PartIntensity {
+    pub mean_mm: Option<f64>,
+    pub min_mm: Option<f64>,
+    pub max_mm: Option<f64>,
+    pub area_share: f64,
+}
+
+impl PartIntensity {
+    pub fn of(intensity_m: &[f64], area_mm2: &[f64]) -> PartIntensity {
+        let (mut sum, mut area, mut total) = (0.0, 0.0, 0.0);
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for (&h, &a) in intensity_m.iter().zip(area_mm2) {
+            total += a;
+            if h.is_finite() {
+                sum += h * a;
+                area += a;
+                lo = lo.min(h);
+                hi = hi.max(h);
+            }
+        }
+        let some = |x: f64| (area > 0.0).then_some(1e3 * x);
+        PartIntensity {
+            mean_mm: some(sum / area.max(f64::MIN_POSITIVE)),
+            min_mm: some(lo),
+            max_mm: some(hi),
+            area_share: if total > 0.0 { area / total } else { 0.0 },
+        }
+    }
+}
+
 /// The dent model of the shot on a strip (for synthetic impacts and tests).
 pub fn strip_dent(
     shot: &Material,
@@ -698,8 +915,12 @@ mod tests {
             out
         };
         let (coarse, fine) = (run(20e-6), run(10e-6));
+        // The closed form of the rule, at one impact per unit of "time".
+        let overlap = Overlap::new(kind, &[s], 1.0 / area);
         for (&(n, h), &(_, hf)) in coarse.iter().zip(&fine) {
             let p = predicted(n);
+            let closed = overlap.arc_height_m(n);
+            assert!((closed / p - 1.0).abs() < 1e-3, "{n}: the closed form {closed} against {p}");
             eprintln!(
                 "{n} impacts: h = {:.4} mm (cells 10 µm), {:.4} mm (20 µm), predicted {:.4} mm",
                 hf * 1e3,

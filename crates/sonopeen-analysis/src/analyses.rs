@@ -565,6 +565,23 @@ pub fn analyse_with(
                 &options.almen,
             ));
         }
+        // The intensity an A strip would show on each triangle, from its impacts.
+        let areas: Vec<f64> = p.area_mm2.iter().map(|a| a * 1e-6).collect();
+        let strip = crate::dent::Material::almen_strip();
+        let model = crate::dent::DentModel::new(
+            &options.materials.shot,
+            &strip,
+            cfg.shot.diameter_m,
+            cfg.shot.density_kg_m3,
+        );
+        (p.almen_intensity_m, p.almen_saturation_s) = crate::almen::intensity_over_part(
+            &p.dents,
+            &areas,
+            covered_s,
+            &model,
+            &strip,
+            options.almen.strain_factor,
+        );
         p.dents = Vec::new();
     }
     // The z profile is the (r, z) grid summed over r: the same samples in the same z bins.

@@ -49,6 +49,10 @@ pub struct PartImpacts {
     pub coverage: Option<PartCoverage>,
     /// For an Almen strip: its saturation curve and intensity ([`crate::almen`]).
     pub almen: Option<crate::almen::Saturation>,
+    /// Per triangle: the intensity (m) and saturation time (s) an A strip placed there would
+    /// show ([`crate::almen::intensity_over_part`]); NaN where too few impacts to say.
+    pub almen_intensity_m: Vec<f64>,
+    pub almen_saturation_s: Vec<f64>,
     /// Over the whole part.
     pub v_normal: Distribution,
     pub angle: Distribution,
@@ -98,6 +102,8 @@ impl PartImpacts {
             sum_normal_energy_j: vec![0.0; n],
             sum_dent_area_m2: vec![0.0; n],
             almen: None,
+            almen_intensity_m: vec![f64::NAN; n],
+            almen_saturation_s: vec![f64::NAN; n],
             dents: Vec::new(),
             coverage: None,
             v_normal: Distribution::new(
@@ -172,6 +178,7 @@ impl PartImpacts {
         for (k, row) in rows {
             self.dents.push(PartDent {
                 t_s: time[row],
+                v_n: vn[row] as f32,
                 contact_m: [contact[0][row] as f32, contact[1][row] as f32, contact[2][row] as f32],
                 d_m: dd[row] as f32,
                 triangle: k as u32,
@@ -327,6 +334,11 @@ impl PartImpacts {
                 self.coverage.as_ref().map_or(vec![None; n], |c| c.t98_avrami_s.clone()),
             ),
             Column::new("t98_s".into(), self.coverage.as_ref().map_or(vec![None; n], |c| c.t98())),
+            Column::new(
+                "almen_a_intensity_mm".into(),
+                self.almen_intensity_m.iter().map(|x| 1e3 * x).collect::<Vec<_>>(),
+            ),
+            Column::new("almen_a_saturation_s".into(), self.almen_saturation_s.clone()),
         ])
     }
 
@@ -387,6 +399,11 @@ impl PartImpacts {
                                 .map_or(vec![f64::NAN; self.impacts.len()], |c| c.coverage_end.clone()),
                         ),
                         cell(
+                            "almen_a_intensity_mm",
+                            self.almen_intensity_m.iter().map(|x| 1e3 * x).collect(),
+                        ),
+                        cell("almen_a_saturation_s", self.almen_saturation_s.clone()),
+                        cell(
                             "t98_s",
                             self.coverage.as_ref().map_or(vec![f64::NAN; self.impacts.len()], |c| {
                                 c.t98().iter().map(|t| t.unwrap_or(f64::NAN)).collect()
@@ -433,6 +450,7 @@ impl PartImpacts {
             t98_exposed_extrapolated: self.coverage.as_ref().is_some_and(|c| c.t98_exposed_extrapolated),
             unexposed_area_share: self.coverage.as_ref().map_or(f64::NAN, |c| c.unexposed_area_share),
             almen: self.almen.as_ref().map(|s| s.headline()),
+            almen_over_part: crate::almen::PartIntensity::of(&self.almen_intensity_m, &self.area_mm2),
         }
     }
 }
@@ -449,6 +467,9 @@ pub struct PartHeadline {
     /// For an Almen strip: its intensity and saturation ([`crate::almen`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub almen: Option<crate::almen::AlmenHeadline>,
+    /// The intensity an A strip would show over the part's triangles (area-weighted, over
+    /// those with enough impacts), mmA.
+    pub almen_over_part: crate::almen::PartIntensity,
     pub triangles: usize,
     pub area_mm2: f64,
     pub impacts: u64,
@@ -487,6 +508,8 @@ pub struct PartHeadline {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PartDent {
     pub t_s: f64,
+    /// Normal approach speed relative to the surface, m/s.
+    pub v_n: f32,
     /// Contact point on the part, m.
     pub contact_m: [f32; 3],
     /// Dent diameter, m (0: none).

@@ -425,6 +425,19 @@ pub fn write_figures(a: &Analysis, label: &str, dir: &Path) -> Result<Vec<PathBu
             &mut files,
             "part map",
         )?;
+        if part.almen_intensity_m.iter().any(|h| h.is_finite()) {
+            fig(
+                figures::part_map(
+                    &stem("almen_intensity"),
+                    &format!("Almen intensity an A strip would show on {} ({label})", part.name),
+                    &part.mesh,
+                    &part.almen_intensity_m.iter().map(|h| 1e3 * h).collect::<Vec<_>>(),
+                    "mmA",
+                ),
+                &mut files,
+                "part intensity",
+            )?;
+        }
         fig(
             figures::part_map(
                 &stem("dose"),
@@ -550,15 +563,10 @@ fn write_almen(
         markers: true,
         colour: Some(0),
     }];
-    // The fits drawn on to 2T where the exposure stops short of it: beyond the last point
-    // they extrapolate (and the summary says whether the exposure reached 2T).
     let t_end = t.last().copied().unwrap_or(1.0);
-    let reach = [&s.two_parameter, &s.three_parameter]
-        .iter()
-        .filter_map(|f| f.map(|f| 2.0 * f.saturation_s))
-        .fold(t_end, f64::max)
-        .min(100.0 * t_end);
-    let dense: Vec<f64> = (0..=400).map(|k| reach * k as f64 / 400.0).collect();
+    let reach = s.drawn_to_s();
+    let n = crate::almen::Saturation::DRAWN_POINTS;
+    let dense: Vec<f64> = (0..=n).map(|k| reach * k as f64 / n as f64).collect();
     for (fit, what, colour) in [
         (&s.two_parameter, "two-parameter fit A(1 − e^(−Bt))", 1),
         (&s.three_parameter, "three-parameter fit A(1 − e^(−Bt^C))", 2),
@@ -587,6 +595,24 @@ fn write_almen(
             dashed: true,
             markers: false,
             colour: Some(colour),
+        });
+    }
+    if let (Some(t_c), Some(h_c)) = (s.closed_form_saturation_s, s.closed_form_intensity_m) {
+        // The closed form over the same span as the fits: where they part after the last
+        // point is what extrapolating an assumed shape costs.
+        series.push(Series {
+            label: format!(
+                "closed form of the same impacts at their mean rate: T = {t_c:.0} s{}, intensity {:.4} mm{}",
+                if t_c > reach { " (beyond the plot)" } else { "" },
+                1e3 * h_c,
+                s.strip
+            ),
+            x: s.closed_form_curve.iter().map(|p| p.0).collect(),
+            y: s.closed_form_curve.iter().map(|p| 1e3 * p.1).collect(),
+            err: None,
+            dashed: true,
+            markers: false,
+            colour: Some(3),
         });
     }
     fig(

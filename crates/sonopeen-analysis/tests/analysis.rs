@@ -1002,9 +1002,41 @@ fn an_almen_strip_in_the_cover_gives_a_growing_arc_height_and_a_balanced_stress(
     assert!(strip.deepest_zone_m > 0.0 && strip.deepest_zone_m < 0.2 * strip.thickness_m);
     assert!(strip.stress_force_n_m.abs() < 1e-12 * strip.stress_scale_n_m);
     assert!(strip.stress_pa[0] < 0.0, "the peened face is in compression");
+    // Far below saturation the raster's strongest columns barely overlap, so the closed form of
+    // the rule at the face's mean rate must give the raster's arc height at the end of the
+    // exposure, where the count it assumes is the count recorded (earlier points follow the
+    // arrivals' scatter about the mean rate); and its own saturation point must lie beyond the
+    // linear rise it predicts.
+    assert_eq!(strip.closed_form_m.len(), strip.curve.len());
+    let closed = *strip.closed_form_m.last().unwrap();
+    assert!(
+        (closed / end.arc_height_m - 1.0).abs() < 0.05,
+        "closed form {closed} m, raster {} m",
+        end.arc_height_m
+    );
+    let (t_c, h_c) = (strip.closed_form_saturation_s.unwrap(), strip.closed_form_intensity_m.unwrap());
+    assert!(t_c > w.duration() && h_c > end.arc_height_m, "T = {t_c} s, h(T) = {h_c} m");
+    // A virtual A strip on each of the strip's triangles sees the same shot at the same rate
+    // per area, and h(T) does not depend on the rate: the triangles of the peened face (the
+    // ones with the most impacts) must show the strip's own closed-form intensity.
+    let part = &a.parts[0];
+    let busiest =
+        (0..part.impacts.len()).max_by(|&i, &j| part.impacts[i].total_cmp(&part.impacts[j])).unwrap();
+    let on_triangle = part.almen_intensity_m[busiest];
+    eprintln!(
+        "intensity {on_triangle} m on triangle {busiest}, the strip's closed form {h_c} m at T = {t_c} s"
+    );
+    assert!((on_triangle / h_c - 1.0).abs() < 0.1, "{on_triangle} m on triangle {busiest} against {h_c} m");
+    let over = part.headline().almen_over_part;
+    assert!(over.area_share > 0.0 && over.mean_mm.is_some(), "{over:?}");
     let dir = temp("almen-out");
     let files = report::write_one(&a, "almen", &dir).unwrap();
-    for what in ["almen_almen-a_saturation.png", "almen_almen-a_saturation.csv", "almen_almen-a_stress.svg"] {
+    for what in [
+        "almen_almen-a_saturation.png",
+        "almen_almen-a_saturation.csv",
+        "almen_almen-a_stress.svg",
+        "part_almen-a_almen_intensity.png",
+    ] {
         assert!(files.iter().any(|f| f.ends_with(what)), "{what} not written");
     }
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
