@@ -6,7 +6,7 @@
 #![forbid(unsafe_code)]
 
 use sonopeen_engine::config::*;
-use sonopeen_engine::{LazyState, Simulation};
+use sonopeen_engine::{Collision, EventKind, LazyState, Simulation};
 
 /// A perfectly elastic surface.
 pub const ELASTIC: RestitutionLaw = RestitutionLaw::ELASTIC;
@@ -81,6 +81,142 @@ pub fn time_in_box(r: [f64; 3], v: [f64; 3], dt: f64, lo: [f64; 3], hi: [f64; 3]
         to = to.min(t1.max(t2));
     }
     (to - from).max(0.0)
+}
+
+/// The contact theorem p = kT ρ(σ/2) on the flat faces of the axis-aligned box [lo, hi], for an
+/// elastic gas without gravity, with the gas `inside` the box (a chamber) or outside it (a
+/// part). On each face, over its central part (`edge` clear of the face's edges): the
+/// pressure, Σ m |Δv_n| over the impacts there per area and time, against kT times the density
+/// of centres at contact, from the exact time the centres spend in two slabs [ρ, ρ + δ) and
+/// [ρ + δ, ρ + 2δ) beside the face ([`time_in_box`]), extrapolated linearly to contact:
+/// ρ(σ/2) ≈ (3 ρ₁ − ρ₂)/2. An impact belongs to the face whose plane its centre touches, at
+/// ρ from it within 1 nm, inside the face's central part.
+pub struct ContactTheorem {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    inside: bool,
+    /// Faces as (axis, side), side 0 the low one.
+    faces: Vec<(usize, usize)>,
+    rho: f64,
+    delta: f64,
+    edge: f64,
+    mass: f64,
+    /// Time in each face's two slabs, and the normal momentum given to it.
+    occupancy: Vec<[f64; 2]>,
+    push: Vec<f64>,
+    /// Each sphere's state since its last event: position, velocity, time.
+    last: Vec<([f64; 3], [f64; 3], f64)>,
+    from_s: f64,
+}
+
+impl ContactTheorem {
+    /// Starts at the simulation's present time. `rho` is the contact distance σ/2, `delta` the
+    /// slabs' width, `mass` the shot's.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        sim: &Simulation,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        inside: bool,
+        faces: Vec<(usize, usize)>,
+        rho: f64,
+        delta: f64,
+        edge: f64,
+        mass: f64,
+    ) -> ContactTheorem {
+        let t0 = sim.time();
+        ContactTheorem {
+            lo,
+            hi,
+            inside,
+            occupancy: vec![[0.0; 2]; faces.len()],
+            push: vec![0.0; faces.len()],
+            faces,
+            rho,
+            delta,
+            edge,
+            mass,
+            last: sim.states().iter().map(|s| (s.r, s.v, t0)).collect(),
+            from_s: t0,
+        }
+    }
+
+    /// Slab k (0 the nearer) beside face (a, side), as a box.
+    fn slab(&self, a: usize, side: usize, k: usize) -> ([f64; 3], [f64; 3]) {
+        let mut lo = [0, 1, 2].map(|b| self.lo[b] + self.edge);
+        let mut hi = [0, 1, 2].map(|b| self.hi[b] - self.edge);
+        let (near, far) = (self.rho + k as f64 * self.delta, self.rho + (k + 1) as f64 * self.delta);
+        (lo[a], hi[a]) = match (self.inside, side) {
+            (true, 0) => (self.lo[a] + near, self.lo[a] + far),
+            (true, _) => (self.hi[a] - far, self.hi[a] - near),
+            (false, 0) => (self.lo[a] - far, self.lo[a] - near),
+            (false, _) => (self.hi[a] + near, self.hi[a] + far),
+        };
+        (lo, hi)
+    }
+
+    fn integrate(&mut self, s: usize, until: f64) {
+        let (r, v, t) = self.last[s];
+        for f in 0..self.faces.len() {
+            let (a, side) = self.faces[f];
+            for k in 0..2 {
+                let (lo, hi) = self.slab(a, side, k);
+                self.occupancy[f][k] += time_in_box(r, v, until - t, lo, hi);
+            }
+        }
+    }
+
+    /// One event of the run.
+    pub fn observe(&mut self, e: &Collision) {
+        for (s, after) in [(e.i as usize, e.after_i)]
+            .into_iter()
+            .chain((e.kind == EventKind::Pair).then_some((e.j as usize, e.after_j)))
+        {
+            self.integrate(s, e.time);
+            self.last[s] = (after.r, after.v, e.time);
+        }
+        if e.kind == EventKind::Pair || e.grazing {
+            return;
+        }
+        let r = e.after_i.r;
+        let on = self.faces.iter().position(|&(a, side)| {
+            let plane = if side == 0 { self.lo[a] } else { self.hi[a] };
+            ((r[a] - plane).abs() - self.rho).abs() < 1e-9
+                && (0..3)
+                    .filter(|&b| b != a)
+                    .all(|b| r[b] >= self.lo[b] + self.edge && r[b] < self.hi[b] - self.edge)
+        });
+        if let Some(f) = on {
+            let a = self.faces[f].0;
+            self.push[f] += self.mass * (e.v_i_before[a] - e.after_i.v[a]).abs();
+        }
+    }
+
+    /// p / (kT ρ(σ/2)) on each face, up to the simulation's present time, printed.
+    pub fn ratios(mut self, sim: &Simulation, kt: f64) -> Vec<f64> {
+        let t_end = sim.time();
+        for s in 0..self.last.len() {
+            self.integrate(s, t_end);
+        }
+        let duration = t_end - self.from_s;
+        let mut out = Vec::with_capacity(self.faces.len());
+        for (f, &(a, side)) in self.faces.iter().enumerate() {
+            let area: f64 =
+                (0..3).filter(|&b| b != a).map(|b| self.hi[b] - self.lo[b] - 2.0 * self.edge).product();
+            let p = self.push[f] / (area * duration);
+            let [rho1, rho2] = self.occupancy[f].map(|o| o / (area * self.delta * duration));
+            let contact = 1.5 * rho1 - 0.5 * rho2;
+            let ratio = p / (kt * contact);
+            eprintln!(
+                "face {}{}: p = {p:.5e} Pa, kT ρ(σ/2) = {:.5e} Pa, ratio {ratio:.4}",
+                ["-", "+"][side],
+                ["x", "y", "z"][a],
+                kt * contact
+            );
+            out.push(ratio);
+        }
+        out
+    }
 }
 
 /// Kolafa's equation of state for the hard-sphere fluid (Boublík & Nezbeda 1986):

@@ -15,7 +15,7 @@ use sonopeen_engine::event::FnSink;
 use sonopeen_engine::{Collision, EventKind, Simulation};
 use sonopeen_geometry::TriMesh;
 use sonopeen_geometry::columns::ColumnIndex;
-use sonopeen_tests::{ELASTIC, mesh_chamber, meshes, time_in_box};
+use sonopeen_tests::{ContactTheorem, ELASTIC, mesh_chamber, meshes};
 
 /// Per-seed rates, s⁻¹: pair, side wall, cover, sonotrode, then N(R) on the cover in
 /// 5 mm rings (mm⁻² s⁻¹).
@@ -153,72 +153,11 @@ fn an_elastic_gas_in_a_mesh_box_presses_each_face_as_the_contact_theorem_says() 
     let mass = c.shot.mass_kg();
     let kt = 2.0 * sim.kinetic_energy() / (3.0 * n as f64);
     let (rho, edge) = (0.5 * sigma, 1.5 * sigma);
-    // Faces: axis, side (0 low, 1 high). The region on each: the other two axes in
-    // [edge, l − edge]; along the axis, the slabs [ρ, ρ + δ) and [ρ + δ, ρ + 2δ) from the face.
-    let faces: Vec<(usize, usize)> = (0..3).flat_map(|a| [(a, 0), (a, 1)]).collect();
-    let slab = |a: usize, side: usize, k: usize| {
-        let mut lo = [edge; 3];
-        let mut hi = [l - edge; 3];
-        let (near, far) = (rho + k as f64 * delta, rho + (k + 1) as f64 * delta);
-        if side == 0 {
-            (lo[a], hi[a]) = (near, far);
-        } else {
-            (lo[a], hi[a]) = (l - far, l - near);
-        }
-        (lo, hi)
-    };
-    let mut occupancy = vec![[0.0f64; 2]; 6];
-    let mut push = [0.0f64; 6];
-    let mut last: Vec<([f64; 3], [f64; 3], f64)> = sim.states().iter().map(|s| (s.r, s.v, t0)).collect();
-    let integrate = |occ: &mut Vec<[f64; 2]>, (r, v, t): ([f64; 3], [f64; 3], f64), until: f64| {
-        for (f, &(a, side)) in faces.iter().enumerate() {
-            for k in 0..2 {
-                let (lo, hi) = slab(a, side, k);
-                occ[f][k] += time_in_box(r, v, until - t, lo, hi);
-            }
-        }
-    };
-    let mut sink = FnSink(|e: &Collision| {
-        for (s, after) in [(e.i as usize, e.after_i)]
-            .into_iter()
-            .chain((e.kind == EventKind::Pair).then_some((e.j as usize, e.after_j)))
-        {
-            integrate(&mut occupancy, last[s], e.time);
-            last[s] = (after.r, after.v, e.time);
-        }
-        if e.kind != EventKind::Pair && !e.grazing {
-            // The face: the axis and side the contact normal points to.
-            let nrm = if e.kind == EventKind::Sonotrode { [0.0, 0.0, -1.0] } else { e.normal };
-            let a = (0..3).max_by(|&x, &y| nrm[x].abs().total_cmp(&nrm[y].abs())).unwrap();
-            let side = (nrm[a] > 0.0) as usize;
-            let r = e.after_i.r;
-            if (0..3).filter(|&b| b != a).all(|b| r[b] >= edge && r[b] < l - edge) {
-                let vn = (e.v_i_before[a] - e.after_i.v[a]).abs();
-                push[faces.iter().position(|&f| f == (a, side)).unwrap()] += mass * vn;
-            }
-        }
-    });
-    sim.run_until(t0 + duration, &mut sink).unwrap();
-    let t_end = sim.time();
-    for s in 0..n {
-        integrate(&mut occupancy, last[s], t_end);
-    }
-    let area = (l - 2.0 * edge).powi(2);
-    let mut worst: f64 = 0.0;
-    for (f, &(a, side)) in faces.iter().enumerate() {
-        let p = push[f] / (area * duration);
-        let rho1 = occupancy[f][0] / (area * delta * duration);
-        let rho2 = occupancy[f][1] / (area * delta * duration);
-        let contact = 1.5 * rho1 - 0.5 * rho2;
-        let ratio = p / (kt * contact);
-        eprintln!(
-            "face {}{}: p = {p:.5e} Pa, kT ρ(σ/2) = {:.5e} Pa, ratio {ratio:.4}",
-            ["-", "+"][side],
-            ["x", "y", "z"][a],
-            kt * contact
-        );
-        worst = worst.max((ratio - 1.0).abs());
-    }
+    // All six faces, the floor (the plate at rest) among them, the gas inside.
+    let faces = (0..3).flat_map(|a| [(a, 0), (a, 1)]).collect();
+    let mut theorem = ContactTheorem::new(&sim, [0.0; 3], [l; 3], true, faces, rho, delta, edge, mass);
+    sim.run_until(t0 + duration, &mut FnSink(|e: &Collision| theorem.observe(e))).unwrap();
+    let worst = theorem.ratios(&sim, kt).iter().fold(0.0f64, |w, r| w.max((r - 1.0).abs()));
     assert!(worst < 0.01, "the contact theorem fails by {worst}");
 }
 

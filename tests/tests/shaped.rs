@@ -10,7 +10,7 @@ use sonopeen_engine::event::FnSink;
 use sonopeen_engine::{Collision, EventKind, Simulation};
 use sonopeen_geometry::TriMesh;
 use sonopeen_geometry::sphere_triangle::Triangle;
-use sonopeen_tests::{ELASTIC, chamber, meshes, surface, time_in_box, with_spheres};
+use sonopeen_tests::{ContactTheorem, ELASTIC, chamber, meshes, surface, with_spheres};
 
 const G: f64 = 9.81;
 const HALF: f64 = 0.0015;
@@ -251,76 +251,12 @@ fn an_elastic_gas_presses_the_faces_of_a_part_on_the_plate_at_rest_as_the_contac
     let mass = c.shot.mass_kg();
     let kt = 2.0 * sim.kinetic_energy() / (3.0 * n as f64);
     let (rho, edge) = (0.5 * sigma, 1.5 * sigma);
-    // Faces: ±x, ±y (axis, side) and +z; the region on each: the other two axes within the
-    // face less `edge`; along the axis, the slabs [ρ, ρ + δ) and [ρ + δ, ρ + 2δ) from it.
-    let faces: Vec<(usize, usize)> = vec![(0, 0), (0, 1), (1, 0), (1, 1), (2, 1)];
-    let (lo_face, hi_face) = ([-0.5 * l, -0.5 * l, 0.0], [0.5 * l, 0.5 * l, l]);
-    let slab = |a: usize, side: usize, k: usize| {
-        let mut lo = [0, 1, 2].map(|b| lo_face[b] + edge);
-        let mut hi = [0, 1, 2].map(|b| hi_face[b] - edge);
-        let (near, far) = (rho + k as f64 * delta, rho + (k + 1) as f64 * delta);
-        if side == 0 {
-            (lo[a], hi[a]) = (lo_face[a] - far, lo_face[a] - near);
-        } else {
-            (lo[a], hi[a]) = (hi_face[a] + near, hi_face[a] + far);
-        }
-        (lo, hi)
-    };
-    let mut occupancy = vec![[0.0f64; 2]; faces.len()];
-    let mut push = vec![0.0f64; faces.len()];
-    let mut last: Vec<([f64; 3], [f64; 3], f64)> = sim.states().iter().map(|s| (s.r, s.v, t0)).collect();
-    let integrate = |occ: &mut Vec<[f64; 2]>, (r, v, t): ([f64; 3], [f64; 3], f64), until: f64| {
-        for (f, &(a, side)) in faces.iter().enumerate() {
-            for k in 0..2 {
-                let (lo, hi) = slab(a, side, k);
-                occ[f][k] += time_in_box(r, v, until - t, lo, hi);
-            }
-        }
-    };
-    let mut sink = FnSink(|e: &Collision| {
-        for (s, after) in [(e.i as usize, e.after_i)]
-            .into_iter()
-            .chain((e.kind == EventKind::Pair).then_some((e.j as usize, e.after_j)))
-        {
-            integrate(&mut occupancy, last[s], e.time);
-            last[s] = (after.r, after.v, e.time);
-        }
-        if e.kind == EventKind::Part && !e.grazing {
-            // The face: the axis and side the contact normal points from.
-            let nrm = e.normal;
-            let a = (0..3).max_by(|&x, &y| nrm[x].abs().total_cmp(&nrm[y].abs())).unwrap();
-            let side = (nrm[a] < 0.0) as usize;
-            let r = e.after_i.r;
-            let inside =
-                (0..3).filter(|&b| b != a).all(|b| r[b] >= lo_face[b] + edge && r[b] < hi_face[b] - edge);
-            if let Some(f) = faces.iter().position(|&f| f == (a, side))
-                && inside
-            {
-                push[f] += mass * (e.v_i_before[a] - e.after_i.v[a]).abs();
-            }
-        }
-    });
-    sim.run_until(t0 + duration, &mut sink).unwrap();
-    let t_end = sim.time();
-    for s in 0..n {
-        integrate(&mut occupancy, last[s], t_end);
-    }
-    let mut worst: f64 = 0.0;
-    for (f, &(a, side)) in faces.iter().enumerate() {
-        let area: f64 = (0..3).filter(|&b| b != a).map(|b| hi_face[b] - lo_face[b] - 2.0 * edge).product();
-        let p = push[f] / (area * duration);
-        let rho1 = occupancy[f][0] / (area * delta * duration);
-        let rho2 = occupancy[f][1] / (area * delta * duration);
-        let contact = 1.5 * rho1 - 0.5 * rho2;
-        let ratio = p / (kt * contact);
-        eprintln!(
-            "face {}{}: p = {p:.5e} Pa, kT ρ(σ/2) = {:.5e} Pa, ratio {ratio:.4}",
-            ["-", "+"][side],
-            ["x", "y", "z"][a],
-            kt * contact
-        );
-        worst = worst.max((ratio - 1.0).abs());
-    }
+    // Faces: ±x, ±y (axis, side) and +z, the gas outside.
+    let faces = vec![(0, 0), (0, 1), (1, 0), (1, 1), (2, 1)];
+    let (lo, hi) = ([-0.5 * l, -0.5 * l, 0.0], [0.5 * l, 0.5 * l, l]);
+    let mut theorem = ContactTheorem::new(&sim, lo, hi, false, faces, rho, delta, edge, mass);
+    sim.run_until(t0 + duration, &mut FnSink(|e: &Collision| theorem.observe(e))).unwrap();
+    let worst = theorem.ratios(&sim, kt).iter().fold(0.0f64, |w, r| w.max((r - 1.0).abs()));
     assert!(worst < 0.02, "the contact theorem fails by {worst}");
 }
 
