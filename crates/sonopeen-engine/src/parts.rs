@@ -16,7 +16,7 @@ use crate::event::EventKind;
 use sonopeen_geometry::distance::{point_segment, segment_segment};
 use sonopeen_geometry::roots::first_entry;
 use sonopeen_geometry::sphere_triangle::{
-    Triangle, face_time_of_impact_with, point_time_of_impact, segment_time_of_impact,
+    Triangle, face_time_of_impact_normals, face_unit_normal, point_time_of_impact, segment_time_of_impact,
 };
 use sonopeen_geometry::vector::{Vec3, cross, dot, norm, sub};
 use sonopeen_geometry::{Parabola, TriMesh};
@@ -39,8 +39,9 @@ fn stands_out(mesh: &TriMesh, around: &[u32], p0: Vec3, p1: Vec3, gas_side: f64)
 /// What one feature is.
 #[derive(Clone, Copy, Debug)]
 enum Shape {
-    /// A triangle's face, with its scaled normal (b − a) × (c − a).
-    Face(Triangle, Vec3),
+    /// A triangle's face, with its scaled normal (b − a) × (c − a) and its unit normal
+    /// ([`face_unit_normal`], kept so that a search does not take a root per test).
+    Face(Triangle, Vec3, Vec3),
     /// An edge p₀p₁.
     Edge(Vec3, Vec3),
     /// A vertex.
@@ -115,7 +116,12 @@ fn face_slab(tri: &Triangle, n2: Vec3, p: Vec3, stroke: f64, radius: f64) -> (f6
     (d, stroke * (n2[2] / l).abs() + 1e-9 * (radius + stroke))
 }
 
+/// A feature, laid out for the parts' search (`Simulation::part_time`): its shape comes
+/// first and fills the first two cache lines of the record (a face's is 128 bytes), so that a
+/// time of impact reads those two lines only; what the search needs besides, whether it is
+/// a face and whether it moves, its cell lists carry ([`Listed`]).
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Feature {
     shape: Shape,
     /// For a face that holds spheres, the faces across its edges a → b, b → c, c → a (as
@@ -153,17 +159,111 @@ pub(crate) struct Features {
     chamber: Option<Arc<TriMesh>>,
     /// `listed[start[c]..start[c + 1]]` are the features cell c must test, each with its
     /// grown box: a search reads the boxes of its cell in sequence, not from the features
-    /// (200 bytes each, the box at their end).
+    /// (256 bytes each, the box at their end).
     start: Vec<u32>,
     listed: Vec<Listed>,
 }
 
-/// A feature as a cell lists it for a search: its index and its grown box.
+/// A feature as a cell lists it for a search: its grown box in single precision, rounded
+/// outwards (so that it holds the double-precision one: a box test on it can only let
+/// through more features, never fewer, and each is then solved exactly), its index, and
+/// whether it is a face and whether it moves with the sonotrode. 32 bytes, two to a cache
+/// line: a search near a part streams hundreds of them, and reads a feature's own record
+/// only for those whose box its flight's box meets.
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
 pub(crate) struct Listed {
-    pub lo: Vec3,
-    pub hi: Vec3,
+    lo: [f32; 3],
     pub f: u32,
+    hi: [f32; 3],
+    flags: u32,
+}
+
+/// [`Listed::flags`]: the feature moves with the sonotrode.
+const LISTED_MOVING: u32 = 1;
+/// [`Listed::flags`]: the feature is a face.
+const LISTED_FACE: u32 = 2;
+
+/// The largest f32 at or below x.
+#[inline(always)]
+fn f32_down(x: f64) -> f32 {
+    let y = x as f32;
+    if f64::from(y) > x { y.next_down() } else { y }
+}
+
+/// The smallest f32 at or above x.
+#[inline(always)]
+fn f32_up(x: f64) -> f32 {
+    let y = x as f32;
+    if f64::from(y) < x { y.next_up() } else { y }
+}
+
+/// A box in single precision that holds a double-precision one ([`SearchBox::around`]), to
+/// test against the cell lists' boxes.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub(crate) struct SearchBox {
+    lo: [f32; 4],
+    hi: [f32; 4],
+}
+
+impl SearchBox {
+    /// The box [lo, hi] rounded outwards to single precision (the fourth lanes are unused).
+    #[inline(always)]
+    pub fn around(lo: Vec3, hi: Vec3) -> SearchBox {
+        let (lo, hi) = (lo.map(f32_down), hi.map(f32_up));
+        SearchBox { lo: [lo[0], lo[1], lo[2], 0.0], hi: [hi[0], hi[1], hi[2], 0.0] }
+    }
+}
+
+impl Listed {
+    fn new(f: u32, feature: &Feature) -> Listed {
+        let face = matches!(feature.shape, Shape::Face(..));
+        Listed {
+            lo: feature.lo.map(f32_down),
+            hi: feature.hi.map(f32_up),
+            f,
+            flags: if feature.moving { LISTED_MOVING } else { 0 } | if face { LISTED_FACE } else { 0 },
+        }
+    }
+
+    /// Whether the feature's box meets `b`: it does wherever the double-precision boxes
+    /// meet. The six comparisons are made at once, with one branch on their outcome: a cell
+    /// lists hundreds of features, most of which a flight misses on one axis or another, in
+    /// no order a predictor learns (a test axis by axis mispredicted twice as often).
+    #[inline(always)]
+    pub fn meets(&self, b: &SearchBox) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_and_ps, _mm_cmple_ps, _mm_load_ps, _mm_loadu_ps, _mm_movemask_ps};
+            // SAFETY: SSE is part of x86-64. `lo` with `f` after it, and `hi` with `flags`,
+            // are 16 readable bytes each (repr(C)); `b`'s arrays are 16-byte aligned. The
+            // fourth lanes (the index and flags read as floats) are masked out.
+            unsafe {
+                let lo = _mm_loadu_ps(self.lo.as_ptr());
+                let hi = _mm_loadu_ps(self.hi.as_ptr());
+                let below = _mm_cmple_ps(lo, _mm_load_ps(b.hi.as_ptr()));
+                let above = _mm_cmple_ps(_mm_load_ps(b.lo.as_ptr()), hi);
+                _mm_movemask_ps(_mm_and_ps(below, above)) & 7 == 7
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            (0..3).all(|a| self.lo[a] <= b.hi[a] && b.lo[a] <= self.hi[a])
+        }
+    }
+
+    /// Whether the feature belongs to a part on the sonotrode ([`Features::is_moving`]).
+    #[inline(always)]
+    pub fn moving(&self) -> bool {
+        self.flags & LISTED_MOVING != 0
+    }
+
+    /// Whether the feature is a face ([`Features::is_face`]).
+    #[inline(always)]
+    pub fn face(&self) -> bool {
+        self.flags & LISTED_FACE != 0
+    }
 }
 
 impl Features {
@@ -203,7 +303,7 @@ impl Features {
             };
             let make = |shape: Shape, triangle: usize, kind: EventKind| {
                 let points: &[Vec3] = match &shape {
-                    Shape::Face(t, _) => &[t.a, t.b, t.c],
+                    Shape::Face(t, ..) => &[t.a, t.b, t.c],
                     Shape::Edge(a, b) => &[*a, *b],
                     Shape::Vertex(v) => std::slice::from_ref(v),
                 };
@@ -239,7 +339,14 @@ impl Features {
                     }
                     face_of[k] = features.len() as u32;
                     let holds = if moving { None } else { hold_normal(&tri, gas_side, 2.0 * radius) };
-                    features.push(Feature { holds, ..make(Shape::Face(tri, tri.scaled_normal()), k, kind) });
+                    features.push(Feature {
+                        holds,
+                        ..make(
+                            Shape::Face(tri, tri.scaled_normal(), face_unit_normal(tri.scaled_normal())),
+                            k,
+                            kind,
+                        )
+                    });
                 }
             }
             // The faces across each edge of a holding face, for spheres moving off it.
@@ -328,10 +435,10 @@ impl Features {
         }
         let start = count.clone();
         let mut fill = count;
-        let mut listed = vec![Listed { lo: [0.0; 3], hi: [0.0; 3], f: 0 }; start[cells] as usize];
+        let mut listed = vec![Listed { lo: [0.0; 3], f: 0, hi: [0.0; 3], flags: 0 }; start[cells] as usize];
         for (k, f) in features.iter().enumerate() {
             each(f, &mut |c| {
-                listed[fill[c] as usize] = Listed { lo: f.lo, hi: f.hi, f: k as u32 };
+                listed[fill[c] as usize] = Listed::new(k as u32, f);
                 fill[c] += 1;
             });
         }
@@ -366,11 +473,20 @@ impl Features {
     /// within [0, t_max]; `f64::INFINITY` if not.
     #[inline]
     pub fn time_of_impact(&self, f: u32, flight: &Parabola, radius: f64, t_max: f64) -> f64 {
-        match self.features[f as usize].shape {
-            Shape::Face(tri, n2) => face_time_of_impact_with(&tri, n2, flight, radius, t_max),
-            Shape::Edge(a, b) => segment_time_of_impact(a, b, flight, radius, t_max),
-            Shape::Vertex(p) => point_time_of_impact(p, flight, radius, t_max),
+        match &self.features[f as usize].shape {
+            Shape::Face(tri, n2, n) => face_time_of_impact_normals(tri, *n2, *n, flight, radius, t_max),
+            Shape::Edge(a, b) => segment_time_of_impact(*a, *b, flight, radius, t_max),
+            Shape::Vertex(p) => point_time_of_impact(*p, flight, radius, t_max),
         }
+    }
+
+    /// Asks for the two cache lines of feature f's record that hold its shape, which its
+    /// time of impact reads ([`Feature`]'s layout). Reads nothing.
+    #[inline(always)]
+    pub fn prefetch(&self, f: u32) {
+        let record = self.features.as_ptr().wrapping_add(f as usize);
+        crate::prefetch::prefetch_ptr(record);
+        crate::prefetch::prefetch_ptr(record.cast::<u8>().wrapping_add(64));
     }
 
     /// Whether a sphere of radius ρ whose centre stays within `slack` of the segment ab can
@@ -378,10 +494,10 @@ impl Features {
     /// segment. Faces always may (their quadratic is cheaper than the test).
     #[inline]
     pub fn may_touch(&self, f: u32, a: Vec3, b: Vec3, reach: f64) -> bool {
-        match self.features[f as usize].shape {
+        match &self.features[f as usize].shape {
             Shape::Face(..) => true,
-            Shape::Edge(p, q) => segment_segment(a, b, p, q) <= reach,
-            Shape::Vertex(p) => point_segment(p, a, b) <= reach,
+            Shape::Edge(p, q) => segment_segment(a, b, *p, *q) <= reach,
+            Shape::Vertex(p) => point_segment(*p, a, b) <= reach,
         }
     }
 
@@ -399,7 +515,7 @@ impl Features {
     #[inline]
     pub fn within_reach(&self, f: u32, p: Vec3, radius: f64, stroke: f64) -> bool {
         match self.features[f as usize].shape {
-            Shape::Face(tri, n2) => {
+            Shape::Face(tri, n2, _) => {
                 let (d, c) = face_slab(&tri, n2, p, stroke, radius);
                 (d.abs() - radius).abs() <= c
             }
@@ -420,7 +536,7 @@ impl Features {
     pub fn reach_entry(&self, f: u32, flight: &Parabola, radius: f64, stroke: f64, t_max: f64) -> f64 {
         let grown = reach(radius, stroke);
         let t = match self.features[f as usize].shape {
-            Shape::Face(tri, n2) => {
+            Shape::Face(tri, n2, _) => {
                 let (d0, c) = face_slab(&tri, n2, flight.r, stroke, radius);
                 let n = {
                     let l = norm(n2);
@@ -469,7 +585,7 @@ impl Features {
     /// resolves, where a hair past it the sphere falls onto the edge and rolls off it in a few
     /// bounces.
     pub fn exit_time(&self, f: u32, flight: &Parabola, sigma: f64) -> (f64, u32) {
-        let Shape::Face(tri, _) = self.features[f as usize].shape else { return (f64::INFINITY, 0) };
+        let Shape::Face(tri, ..) = self.features[f as usize].shape else { return (f64::INFINITY, 0) };
         let Some(m) = self.features[f as usize].holds else { return (f64::INFINITY, 0) };
         let v = tri.vertices();
         let mut best = (f64::INFINITY, 0);
@@ -500,7 +616,7 @@ impl Features {
         if next == NO_FACE || here.holds.is_none() || self.features[next as usize].holds != here.holds {
             return None;
         }
-        let (Shape::Face(t0, _), Shape::Face(t1, _)) = (here.shape, self.features[next as usize].shape)
+        let (Shape::Face(t0, ..), Shape::Face(t1, ..)) = (here.shape, self.features[next as usize].shape)
         else {
             return None;
         };
@@ -517,7 +633,7 @@ impl Features {
     /// captured on but not the coplanar one it has since moved over.
     pub fn support_under(&self, p: Vec3, m: Vec3, cell: usize, radius: f64) -> Option<u32> {
         self.in_cell(cell).find(|&f| {
-            let Shape::Face(tri, n2) = self.features[f as usize].shape else { return false };
+            let Shape::Face(tri, n2, _) = self.features[f as usize].shape else { return false };
             self.features[f as usize].holds == Some(m)
                 && (dot(sub(p, tri.a), m) - radius).abs() <= HOLD_FLATNESS_SIGMA * 2.0 * radius
                 && tri.projects_inside(p, n2)
@@ -528,10 +644,10 @@ impl Features {
     /// `face` with unit normal m: a sphere held on that plane only ever touches such a
     /// feature tangentially, from above it.
     pub fn in_plane(&self, f: u32, face: u32, m: Vec3, tol: f64) -> bool {
-        let Shape::Face(base, _) = self.features[face as usize].shape else { return false };
+        let Shape::Face(base, ..) = self.features[face as usize].shape else { return false };
         let near = |p: &Vec3| dot(sub(*p, base.a), m).abs() <= tol;
         match &self.features[f as usize].shape {
-            Shape::Face(t, _) => t.vertices().iter().all(near),
+            Shape::Face(t, ..) => t.vertices().iter().all(near),
             Shape::Edge(a, b) => near(a) && near(b),
             Shape::Vertex(v) => near(v),
         }

@@ -135,7 +135,28 @@ pub fn face_time_of_impact(tri: &Triangle, flight: &Parabola, radius: f64, t_max
 /// mesh keeps it.
 #[inline]
 pub fn face_time_of_impact_with(tri: &Triangle, n2: Vec3, flight: &Parabola, radius: f64, t_max: f64) -> f64 {
-    let n = scale(n2, 1.0 / norm(n2));
+    face_time_of_impact_normals(tri, n2, face_unit_normal(n2), flight, radius, t_max)
+}
+
+/// The unit normal n̂ = n / |n| of a face with scaled normal n, as
+/// [`face_time_of_impact_with`] computes it: a mesh that keeps it
+/// ([`face_time_of_impact_normals`]) gets the same bits.
+#[inline]
+pub fn face_unit_normal(n2: Vec3) -> Vec3 {
+    scale(n2, 1.0 / norm(n2))
+}
+
+/// [`face_time_of_impact_with`] with the face's unit normal n̂ ([`face_unit_normal`]) given
+/// too: the same contact to the bit, without a square root and a division per test.
+#[inline]
+pub fn face_time_of_impact_normals(
+    tri: &Triangle,
+    n2: Vec3,
+    n: Vec3,
+    flight: &Parabola,
+    radius: f64,
+    t_max: f64,
+) -> f64 {
     let h0 = dot(n, sub(flight.r, tri.a));
     let h1 = dot(n, flight.v);
     let h2 = 0.5 * dot(flight.a, n);

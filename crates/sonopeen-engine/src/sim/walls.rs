@@ -4,6 +4,7 @@
 //! ([`crate::parts::Features`]), each folded into a [`Candidate`].
 
 use super::*;
+use crate::parts::SearchBox;
 
 /// The box a centre on `flight` sweeps over τ ∈ [from, to]: x and y are linear in τ, z a
 /// parabola with its apex at τ = v_z / g (and along a slope, each axis its own).
@@ -31,6 +32,10 @@ pub(super) fn swept_box(flight: &Parabola, from: f64, to: f64) -> ([f64; 3], [f6
     hi = hi.map(|x| x + 1e-12 * x.abs());
     (lo, hi)
 }
+
+/// Entries of a cell's feature list gathered, and their records prefetched, before they are
+/// solved ([`Simulation::part_time`]).
+const GATHER: usize = 32;
 
 /// Bound on the ramps walked for one feature of a part on the sonotrode
 /// ([`Simulation::mounted_time_of_impact`]).
@@ -163,6 +168,7 @@ impl Simulation {
         let window = |best: f64| {
             let end = t_max.min(best - p.t);
             let (lo, hi) = swept_box(&flight, from, end);
+            let swept = SearchBox::around(lo, hi);
             let chord = end.is_finite().then(|| {
                 let span = end - from;
                 (
@@ -171,48 +177,78 @@ impl Simulation {
                     self.half_sigma * (1.0 + 1e-9) + 0.125 * self.g * span * span,
                 )
             });
-            (lo, hi, chord)
+            (swept, chord)
         };
-        let (mut lo, mut hi, mut chord) = window(best.t);
+        let (mut swept, mut chord) = window(best.t);
         let stroke = self.surfaces.plate.amplitude() * (1.0 + 1e-9);
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
-        for entry in listed {
-            // Whether the feature's grown box meets the box the centre sweeps.
-            if !(0..3).all(|a| entry.lo[a] <= hi[a] && lo[a] <= entry.hi[a]) {
-                continue;
+        // The list is read in batches: first the entries whose boxes meet the window's are
+        // gathered, and their features' records asked for (`Features::prefetch`), so that
+        // the records of a batch come from memory together rather than one after another;
+        // then they are solved in the list's order. The window only shrinks, so each is
+        // tested again against the window as it is by then: the features solved, and the
+        // order, are those of a single pass.
+        let mut gathered = [0u32; GATHER];
+        let mut rest = listed;
+        while !rest.is_empty() {
+            let (mut n, mut read) = (0, 0);
+            for (k, entry) in rest.iter().enumerate() {
+                read = k + 1;
+                if entry.meets(&swept) {
+                    self.surfaces.features.prefetch(entry.f);
+                    gathered[n] = k as u32;
+                    n += 1;
+                    if n == GATHER {
+                        break;
+                    }
+                }
             }
-            let f = entry.f;
-            if let Some(m) = own
-                && (self.surfaces.features.hold_normal(f).is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
-                    || self.surfaces.features.in_plane(
-                        f,
-                        self.held_on[i],
-                        m,
-                        crate::parts::HOLD_FLATNESS_SIGMA * 2.0 * self.half_sigma,
-                    ))
-            {
-                continue;
-            }
-            let moving = self.surfaces.features.is_moving(f);
-            if let Some((a, b, reach)) = chord
-                && !self.surfaces.features.may_touch(f, a, b, if moving { reach + stroke } else { reach })
-            {
-                continue;
-            }
-            // Only contacts before the best so far matter: the search stops there (with
-            // room for the rounding of best − t, so that no contact earlier than best is
-            // missed), which ends a quartic's search early without moving its roots.
-            let limit = t_max.min((best.t - p.t) * (1.0 + 4.0 * f64::EPSILON));
-            let tau = if moving {
-                self.mounted_time_of_impact(f, &flight, p.t, limit)
-            } else {
-                self.surfaces.features.time_of_impact(f, &flight, self.half_sigma, limit)
-            };
-            if p.t + tau < best.t {
-                *best = Candidate::new(p.t + tau, Partner::FEATURE, f);
-                (lo, hi, chord) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
+            let batch = &rest[..read];
+            rest = &rest[read..];
+            for &k in &gathered[..n] {
+                let entry = &batch[k as usize];
+                // Whether the feature's grown box meets the box the centre sweeps.
+                if !entry.meets(&swept) {
+                    continue;
+                }
+                let f = entry.f;
+                if let Some(m) = own
+                    && (self
+                        .surfaces
+                        .features
+                        .hold_normal(f)
+                        .is_some_and(|mf| dot(m, mf) > 1.0 - PARALLEL_FACES)
+                        || self.surfaces.features.in_plane(
+                            f,
+                            self.held_on[i],
+                            m,
+                            crate::parts::HOLD_FLATNESS_SIGMA * 2.0 * self.half_sigma,
+                        ))
+                {
+                    continue;
+                }
+                let moving = entry.moving();
+                if let Some((a, b, reach)) = chord
+                    && !entry.face()
+                    && !self.surfaces.features.may_touch(f, a, b, if moving { reach + stroke } else { reach })
+                {
+                    continue;
+                }
+                // Only contacts before the best so far matter: the search stops there (with
+                // room for the rounding of best − t, so that no contact earlier than best is
+                // missed), which ends a quartic's search early without moving its roots.
+                let limit = t_max.min((best.t - p.t) * (1.0 + 4.0 * f64::EPSILON));
+                let tau = if moving {
+                    self.mounted_time_of_impact(f, &flight, p.t, limit)
+                } else {
+                    self.surfaces.features.time_of_impact(f, &flight, self.half_sigma, limit)
+                };
+                if p.t + tau < best.t {
+                    *best = Candidate::new(p.t + tau, Partner::FEATURE, f);
+                    (swept, chord) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
+                }
             }
         }
     }
