@@ -42,10 +42,48 @@ enum Shape {
     /// A triangle's face, with its scaled normal (b − a) × (c − a) and its unit normal
     /// ([`face_unit_normal`], kept so that a search does not take a root per test).
     Face(Triangle, Vec3, Vec3),
-    /// An edge p₀p₁.
-    Edge(Vec3, Vec3),
+    /// An edge p₀p₁, with the unit vectors u that point away from each of its static faces
+    /// across it, in the face's plane and square to the edge (zero where it has no such face;
+    /// [`Features::beside_edge`]).
+    Edge(Vec3, Vec3, [Vec3; 2]),
     /// A vertex.
     Vertex(Vec3),
+}
+
+/// How far beside a face, in sphere radii, a flight must stay for the edge across it to be
+/// skipped ([`Features::beside_edge`]).
+pub const BESIDE_EDGE_RHO: f64 = 1e-4;
+
+/// Whether (r(τ) − p₀)·u < −margin all over τ ∈ [from, end]: the parabola d(τ) is largest at
+/// an end of the window or at its apex ([`Features::beside_edge`]).
+#[inline]
+fn stays_beside(p0: Vec3, u: Vec3, flight: &Parabola, from: f64, end: f64, margin: f64) -> bool {
+    let side = |t: f64| dot(sub(flight.at(t).0, p0), u);
+    let mut most = side(from).max(side(end));
+    let curve = dot(flight.a, u);
+    if curve < 0.0 {
+        let apex = -dot(flight.v, u) / curve;
+        if apex > from && apex < end {
+            most = most.max(side(apex));
+        }
+    }
+    most < -margin
+}
+
+/// For the edge p₀p₁ of triangle `tri`, the unit vector in the triangle's plane, square to
+/// the edge, that points away from the triangle: minus the part of (c − p₀) square to the
+/// edge, c the triangle's third vertex, normalised.
+fn away_from_face(tri: Triangle, p0: Vec3, p1: Vec3) -> Vec3 {
+    let c = tri.vertices().into_iter().find(|&v| v != p0 && v != p1).unwrap_or(tri.c);
+    let e = sub(p1, p0);
+    let w = sub(c, p0);
+    let along = dot(w, e) / dot(e, e);
+    let square = [w[0] - along * e[0], w[1] - along * e[1], w[2] - along * e[2]];
+    let l = norm(square);
+    if !(l > 0.0) {
+        return [0.0; 3];
+    }
+    [-square[0] / l, -square[1] / l, -square[2] / l]
 }
 
 /// The owner of the chamber's own triangles (a prism's or a mesh chamber's walls and cover),
@@ -304,7 +342,7 @@ impl Features {
             let make = |shape: Shape, triangle: usize, kind: EventKind| {
                 let points: &[Vec3] = match &shape {
                     Shape::Face(t, ..) => &[t.a, t.b, t.c],
-                    Shape::Edge(a, b) => &[*a, *b],
+                    Shape::Edge(a, b, _) => &[*a, *b],
                     Shape::Vertex(v) => std::slice::from_ref(v),
                 };
                 let mut lo = [f64::INFINITY; 3];
@@ -383,9 +421,19 @@ impl Features {
                     continue;
                 }
                 if let Some(&owner) = around.iter().find(|&&t| kind_of(t as usize).is_some()) {
+                    // Away from each face across the edge, for a static edge between at most
+                    // two faces that are features themselves.
+                    let mut beyond = [[0.0; 3]; 2];
+                    if !moving && around.len() <= 2 {
+                        for (slot, &t) in around.iter().enumerate() {
+                            if face_of[t as usize] != NO_FACE {
+                                beyond[slot] = away_from_face(mesh.triangle(t as usize), p0, p1);
+                            }
+                        }
+                    }
                     // The lower vertex index first, so that each edge is solved one way only.
                     features.push(make(
-                        Shape::Edge(p0, p1),
+                        Shape::Edge(p0, p1, beyond),
                         owner as usize,
                         kind_of(owner as usize).expect("not the floor"),
                     ));
@@ -475,7 +523,7 @@ impl Features {
     pub fn time_of_impact(&self, f: u32, flight: &Parabola, radius: f64, t_max: f64) -> f64 {
         match &self.features[f as usize].shape {
             Shape::Face(tri, n2, n) => face_time_of_impact_normals(tri, *n2, *n, flight, radius, t_max),
-            Shape::Edge(a, b) => segment_time_of_impact(*a, *b, flight, radius, t_max),
+            Shape::Edge(a, b, _) => segment_time_of_impact(*a, *b, flight, radius, t_max),
             Shape::Vertex(p) => point_time_of_impact(*p, flight, radius, t_max),
         }
     }
@@ -496,9 +544,35 @@ impl Features {
     pub fn may_touch(&self, f: u32, a: Vec3, b: Vec3, reach: f64) -> bool {
         match &self.features[f as usize].shape {
             Shape::Face(..) => true,
-            Shape::Edge(p, q) => segment_segment(a, b, *p, *q) <= reach,
+            Shape::Edge(p, q, _) => segment_segment(a, b, *p, *q) <= reach,
             Shape::Vertex(p) => point_segment(*p, a, b) <= reach,
         }
+    }
+
+    /// Whether a free flight over τ ∈ [from, end] stays beside one of edge f's faces all
+    /// along: on the face's side of the edge by more than [`BESIDE_EDGE_RHO`] ρ, that is
+    /// (r(τ) − p₀)·u < −δ for one of its vectors u ([`Shape::Edge`]). Then the edge is never
+    /// the first contact in the window, and its quartic can be skipped (false for faces and
+    /// vertices).
+    ///
+    /// Why: at any instant at which the centre r lies within ρ of the edge's interior point
+    /// q and (r − q)·u ≤ −δ, moving from q into the face by s decreases |r − q + s u|² =
+    /// ρ² + 2 s (r − q)·u + s², to at most ρ² − δ² at s = δ. The centre is then nearer than
+    /// ρ − δ²/(2ρ) to the face: the sphere already overlaps the surface, which it did not at
+    /// the window's start, so the surface was touched strictly earlier, and by one of the
+    /// features the cell lists (the lists hold every feature within ρ of a centre in the
+    /// cell, and the kept features' distance is the surface's). With δ = 10⁻⁴ ρ the earlier
+    /// contact leads by 5 × 10⁻⁹ ρ over the closing speed, far beyond the rounding of either
+    /// time, so the first contact found, its time and its feature, are those found with the
+    /// edge solved.
+    ///
+    /// d(τ) = (r(τ) − p₀)·u = d₀ + (v·u) τ + ½ (a·u) τ² is a parabola: its largest value over
+    /// the window is at an end or at its apex.
+    #[inline]
+    pub fn beside_edge(&self, f: u32, flight: &Parabola, from: f64, end: f64, radius: f64) -> bool {
+        let Shape::Edge(p0, _, beyond) = &self.features[f as usize].shape else { return false };
+        let margin = BESIDE_EDGE_RHO * radius;
+        beyond.iter().any(|u| *u != [0.0; 3] && stays_beside(*p0, *u, flight, from, end, margin))
     }
 
     /// Whether feature f belongs to a part on the sonotrode, and moves with it.
@@ -519,7 +593,7 @@ impl Features {
                 let (d, c) = face_slab(&tri, n2, p, stroke, radius);
                 (d.abs() - radius).abs() <= c
             }
-            Shape::Edge(a, b) => point_segment(p, a, b) <= reach(radius, stroke),
+            Shape::Edge(a, b, _) => point_segment(p, a, b) <= reach(radius, stroke),
             Shape::Vertex(q) => norm(sub(p, q)) <= reach(radius, stroke),
         }
     }
@@ -552,7 +626,7 @@ impl Features {
                     out(1.0).min(out(-1.0))
                 }
             }
-            Shape::Edge(a, b) => segment_time_of_impact(a, b, flight, grown, t_max)
+            Shape::Edge(a, b, _) => segment_time_of_impact(a, b, flight, grown, t_max)
                 .min(point_time_of_impact(a, flight, grown, t_max))
                 .min(point_time_of_impact(b, flight, grown, t_max)),
             Shape::Vertex(q) => point_time_of_impact(q, flight, grown, t_max),
@@ -648,7 +722,7 @@ impl Features {
         let near = |p: &Vec3| dot(sub(*p, base.a), m).abs() <= tol;
         match &self.features[f as usize].shape {
             Shape::Face(t, ..) => t.vertices().iter().all(near),
-            Shape::Edge(a, b) => near(a) && near(b),
+            Shape::Edge(a, b, _) => near(a) && near(b),
             Shape::Vertex(v) => near(v),
         }
     }
@@ -715,5 +789,72 @@ impl Features {
             }
         }
         best
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha12Rng;
+    use sonopeen_geometry::sphere_triangle::face_time_of_impact;
+
+    /// The skip of [`Features::beside_edge`] against its claim, on a roof of two triangles
+    /// bent by 3° along the edge p₀p₁ (as the pin's facets are): over random flights under
+    /// gravity, started clear of the roof, every flight that the test lets skip the edge
+    /// either never touches the edge, or touches another of the roof's features strictly
+    /// earlier (its faces, its other edges, its vertices).
+    #[test]
+    fn an_edge_passed_beside_a_face_is_never_the_first_contact() {
+        let radius = 1.5e-3;
+        let (p0, p1) = ([0.0, 0.0, 0.0], [0.0, 2e-3, 0.0]);
+        let bend = 3f64.to_radians();
+        let a = Triangle { a: p0, b: p1, c: [1e-3, 1e-3, -1e-3 * bend.sin()] };
+        let b = Triangle { a: p1, b: p0, c: [-1e-3, 1e-3, -1e-3 * bend.sin()] };
+        let (ua, ub) = (away_from_face(a, p0, p1), away_from_face(b, p0, p1));
+        // u lies in the face's plane, square to the edge, pointing away from the face.
+        for (u, t) in [(ua, a), (ub, b)] {
+            assert!((norm(u) - 1.0).abs() < 1e-12 && dot(u, sub(p1, p0)).abs() < 1e-15);
+            assert!(dot(u, t.scaled_normal()).abs() < 1e-15 && dot(u, sub(t.c, p0)) < 0.0);
+        }
+        let others = |flight: &Parabola, t_max: f64| {
+            let mut first = face_time_of_impact(&a, flight, radius, t_max)
+                .min(face_time_of_impact(&b, flight, radius, t_max));
+            for (q0, q1) in [(a.b, a.c), (a.c, a.a), (b.b, b.c), (b.c, b.a)] {
+                first = first.min(segment_time_of_impact(q0, q1, flight, radius, t_max));
+            }
+            for q in [p0, p1, a.c, b.c] {
+                first = first.min(point_time_of_impact(q, flight, radius, t_max));
+            }
+            first
+        };
+        let mut rng = ChaCha12Rng::seed_from_u64(7);
+        let (mut skipped, mut skipped_touching) = (0, 0);
+        for _ in 0..200_000 {
+            let r =
+                [rng.random_range(-4e-3..4e-3), rng.random_range(-3e-3..5e-3), rng.random_range(-1e-3..4e-3)];
+            let v = [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)];
+            let flight = Parabola { r, v, a: [0.0, 0.0, -9.81] };
+            let t_max = rng.random_range(0.0..8e-3);
+            // Started clear of the roof.
+            if [a, b].iter().any(|t| norm(sub(r, t.closest_point(r))) <= radius) {
+                continue;
+            }
+            let margin = BESIDE_EDGE_RHO * radius;
+            if !(stays_beside(p0, ua, &flight, 0.0, t_max, margin)
+                || stays_beside(p0, ub, &flight, 0.0, t_max, margin))
+            {
+                continue;
+            }
+            skipped += 1;
+            let edge = segment_time_of_impact(p0, p1, &flight, radius, t_max);
+            if edge <= t_max {
+                skipped_touching += 1;
+                let first = others(&flight, t_max);
+                assert!(first < edge, "edge at {edge} s, the roof's other features at {first} s: {flight:?}");
+            }
+        }
+        // The test means something: many flights skip the edge, and some of them reach it.
+        assert!(skipped > 10_000 && skipped_touching > 100, "{skipped} skipped, {skipped_touching} touching");
     }
 }

@@ -177,9 +177,9 @@ impl Simulation {
                     self.half_sigma * (1.0 + 1e-9) + 0.125 * self.g * span * span,
                 )
             });
-            (swept, chord)
+            (swept, chord, end)
         };
-        let (mut swept, mut chord) = window(best.t);
+        let (mut swept, mut chord, mut end) = window(best.t);
         let stroke = self.surfaces.plate.amplitude() * (1.0 + 1e-9);
         // A sphere held on a face moves parallel to it, and to every face of the same
         // orientation: those it never meets (the ones in its plane hold it already).
@@ -230,9 +230,20 @@ impl Simulation {
                     continue;
                 }
                 let moving = entry.moving();
+                // A static edge that a free flight passes beside one of its faces, all along
+                // the window, is never the first contact (`Features::beside_edge`); the
+                // others skip their quartics if the chord keeps them out of reach.
                 if let Some((a, b, reach)) = chord
                     && !entry.face()
-                    && !self.surfaces.features.may_touch(f, a, b, if moving { reach + stroke } else { reach })
+                    && ((own.is_none()
+                        && !moving
+                        && self.surfaces.features.beside_edge(f, &flight, from, end, self.half_sigma))
+                        || !self.surfaces.features.may_touch(
+                            f,
+                            a,
+                            b,
+                            if moving { reach + stroke } else { reach },
+                        ))
                 {
                     continue;
                 }
@@ -247,7 +258,7 @@ impl Simulation {
                 };
                 if p.t + tau < best.t {
                     *best = Candidate::new(p.t + tau, Partner::FEATURE, f);
-                    (swept, chord) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
+                    (swept, chord, end) = window(best.t * (1.0 + 4.0 * f64::EPSILON) + f64::MIN_POSITIVE);
                 }
             }
         }
