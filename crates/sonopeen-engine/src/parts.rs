@@ -200,7 +200,19 @@ pub(crate) struct Features {
     /// (256 bytes each, the box at their end).
     start: Vec<u32>,
     listed: Vec<Listed>,
+    /// `blocks[block_start[c]..block_start[c + 1]]` bound cell c's list [`LIST_BLOCK`]
+    /// entries at a time, in its order: a search skips the entries of a block whose box its
+    /// flight's box misses without reading them ([`Features::blocks_in_cell`]).
+    block_start: Vec<u32>,
+    blocks: Vec<SearchBox>,
 }
+
+/// Entries of a cell's feature list bounded by one box ([`Features::blocks_in_cell`]). A
+/// cell near a part lists hundreds of features, and the features next to each other in a
+/// list are next to each other on the mesh (faces, edges and vertices each in the mesh's
+/// order), so most blocks lie wholly outside a flight's box, and 8 entries (256 bytes) are
+/// skipped on one test of 32 bytes.
+pub(crate) const LIST_BLOCK: usize = 8;
 
 /// A feature as a cell lists it for a search: its grown box in single precision, rounded
 /// outwards (so that it holds the double-precision one: a box test on it can only let
@@ -251,6 +263,42 @@ impl SearchBox {
     pub fn around(lo: Vec3, hi: Vec3) -> SearchBox {
         let (lo, hi) = (lo.map(f32_down), hi.map(f32_up));
         SearchBox { lo: [lo[0], lo[1], lo[2], 0.0], hi: [hi[0], hi[1], hi[2], 0.0] }
+    }
+
+    /// The smallest box that holds each of the entries' boxes (exact: a minimum or maximum
+    /// of single-precision numbers rounds nothing).
+    fn bounding(entries: &[Listed]) -> SearchBox {
+        let mut b = SearchBox { lo: [f32::INFINITY; 4], hi: [f32::NEG_INFINITY; 4] };
+        for e in entries {
+            for a in 0..3 {
+                b.lo[a] = b.lo[a].min(e.lo[a]);
+                b.hi[a] = b.hi[a].max(e.hi[a]);
+            }
+        }
+        b.lo[3] = 0.0;
+        b.hi[3] = 0.0;
+        b
+    }
+
+    /// Whether the two boxes meet (one SSE comparison of both corners, as
+    /// [`Listed::meets`]). A block's box holds each of its entries' boxes, so where an
+    /// entry's box meets `other`, so does its block's.
+    #[inline(always)]
+    pub fn meets(&self, other: &SearchBox) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_and_ps, _mm_cmple_ps, _mm_load_ps, _mm_movemask_ps};
+            // SAFETY: SSE is part of x86-64, and both boxes' arrays are 16-byte aligned.
+            unsafe {
+                let below = _mm_cmple_ps(_mm_load_ps(self.lo.as_ptr()), _mm_load_ps(other.hi.as_ptr()));
+                let above = _mm_cmple_ps(_mm_load_ps(other.lo.as_ptr()), _mm_load_ps(self.hi.as_ptr()));
+                _mm_movemask_ps(_mm_and_ps(below, above)) & 7 == 7
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            (0..3).all(|a| self.lo[a] <= other.hi[a] && other.lo[a] <= self.hi[a])
+        }
     }
 }
 
@@ -490,12 +538,21 @@ impl Features {
                 fill[c] += 1;
             });
         }
+        let mut block_start = vec![0u32; cells + 1];
+        let mut blocks = Vec::new();
+        for c in 0..cells {
+            let entries = &listed[start[c] as usize..start[c + 1] as usize];
+            blocks.extend(entries.chunks(LIST_BLOCK).map(SearchBox::bounding));
+            block_start[c + 1] = blocks.len() as u32;
+        }
         Features {
             features,
             parts: parts.iter().map(|p| p.placed.clone()).collect(),
             chamber: cavity.cloned(),
             start,
             listed,
+            block_start,
+            blocks,
         }
     }
 
@@ -509,6 +566,13 @@ impl Features {
     #[inline(always)]
     pub fn in_cell(&self, cell: usize) -> impl Iterator<Item = u32> + '_ {
         self.listed_in_cell(cell).iter().map(|l| l.f)
+    }
+
+    /// The boxes of cell `cell`'s list, [`LIST_BLOCK`] entries at a time: block b bounds
+    /// `listed_in_cell(cell)[b * LIST_BLOCK..]`, up to LIST_BLOCK of them.
+    #[inline(always)]
+    pub fn blocks_in_cell(&self, cell: usize) -> &[SearchBox] {
+        &self.blocks[self.block_start[cell] as usize..self.block_start[cell + 1] as usize]
     }
 
     /// [`Features::in_cell`], with each feature's grown box.

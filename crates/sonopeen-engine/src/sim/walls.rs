@@ -4,7 +4,7 @@
 //! ([`crate::parts::Features`]), each folded into a [`Candidate`].
 
 use super::*;
-use crate::parts::SearchBox;
+use crate::parts::{LIST_BLOCK, SearchBox};
 
 /// The box a centre on `flight` sweeps over τ ∈ [from, to]: x and y are linear in τ, z a
 /// parabola with its apex at τ = v_z / g (and along a slope, each axis its own).
@@ -185,30 +185,32 @@ impl Simulation {
         // orientation: those it never meets (the ones in its plane hold it already).
         let own = self.held_normal(i);
         // The list is read in batches: first the entries whose boxes meet the window's are
-        // gathered, and their features' records asked for (`Features::prefetch`), so that
-        // the records of a batch come from memory together rather than one after another;
-        // then they are solved in the list's order. The window only shrinks, so each is
-        // tested again against the window as it is by then: the features solved, and the
-        // order, are those of a single pass.
+        // gathered, block by block (a block whose box misses the window's is skipped
+        // unread, `Features::blocks_in_cell`), and their features' records asked for
+        // (`Features::prefetch`), so that the records of a batch come from memory together
+        // rather than one after another; then they are solved in the list's order. The
+        // window only shrinks, so each is tested again against the window as it is by then:
+        // the features solved, and the order, are those of a single pass.
+        let blocks = self.surfaces.features.blocks_in_cell(self.p[i].cell as usize);
         let mut gathered = [0u32; GATHER];
-        let mut rest = listed;
-        while !rest.is_empty() {
-            let (mut n, mut read) = (0, 0);
-            for (k, entry) in rest.iter().enumerate() {
-                read = k + 1;
-                if entry.meets(&swept) {
-                    self.surfaces.features.prefetch(entry.f);
-                    gathered[n] = k as u32;
-                    n += 1;
-                    if n == GATHER {
-                        break;
+        let mut next = 0;
+        while next < blocks.len() {
+            let mut n = 0;
+            while next < blocks.len() && n + LIST_BLOCK <= GATHER {
+                if blocks[next].meets(&swept) {
+                    let first = next * LIST_BLOCK;
+                    for (k, entry) in listed[first..listed.len().min(first + LIST_BLOCK)].iter().enumerate() {
+                        if entry.meets(&swept) {
+                            self.surfaces.features.prefetch(entry.f);
+                            gathered[n] = (first + k) as u32;
+                            n += 1;
+                        }
                     }
                 }
+                next += 1;
             }
-            let batch = &rest[..read];
-            rest = &rest[read..];
             for &k in &gathered[..n] {
-                let entry = &batch[k as usize];
+                let entry = &listed[k as usize];
                 // Whether the feature's grown box meets the box the centre sweeps.
                 if !entry.meets(&swept) {
                     continue;
