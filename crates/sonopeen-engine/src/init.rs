@@ -90,17 +90,11 @@ fn cavity_sites(cavity: &TriMesh, sigma: f64, amplitude: f64) -> Vec<[f64; 3]> {
     sites
 }
 
-/// Whether p lies further than `margin` from each of the given triangles of `mesh`.
-fn clear_of(mesh: &TriMesh, triangles: impl Iterator<Item = usize>, p: [f64; 3], margin: f64) -> bool {
-    triangles.into_iter().all(|k| {
-        let q = mesh.triangle(k).closest_point(p);
-        crate::math::dot(crate::math::sub(p, q), crate::math::sub(p, q)) > margin * margin
-    })
-}
-
 /// The chamber's placement sites clear of the parts: a site is dropped if its jittered
-/// sphere could reach a part's triangle, or if it lies inside a closed part (winding
-/// number above ½).
+/// sphere could reach a part's triangle, or if it lies inside a closed part (|winding
+/// number| above ½). Each lattice column's view of a part (its crossings, and the triangles
+/// that come within the margin of it: `ColumnIndex::column`) is found once for all the
+/// column's sites, so a site tests only the triangles near it, not all of them.
 fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
     let sigma = cfg.shot.diameter_m;
     let mut sites = match (&cfg.domain, cfg.domain.cavity()) {
@@ -126,13 +120,17 @@ fn usable_sites(cfg: &Config) -> Vec<[f64; 3]> {
         // A part on the sonotrode is anywhere within ±A of its place at the start.
         let margin = if part.on_sonotrode() { margin + cfg.sonotrode.amplitude_m } else { margin };
         let (lo, hi) = mesh.aabb();
+        let index = ColumnIndex::new(mesh, margin);
+        let mut columns = std::collections::HashMap::new();
         sites.retain(|&p| {
             let near_box = (0..3).all(|a| p[a] >= lo[a] - margin && p[a] <= hi[a] + margin);
             if !near_box {
                 return true;
             }
-            clear_of(mesh, 0..mesh.triangles.len(), p, margin)
-                && !(closed && mesh.winding_number(p).abs() > 0.5)
+            let column = columns
+                .entry((p[0].to_bits(), p[1].to_bits()))
+                .or_insert_with(|| index.column(p[0], p[1], margin, |_| true));
+            column.clear(mesh, p, margin) && !(closed && column.encloses(mesh, p))
         });
     }
     sites

@@ -221,6 +221,16 @@ impl Column {
         inside(&self.crossings, mesh, p)
     }
 
+    /// Whether the point p of this line lies inside the closed mesh, whichever way the mesh
+    /// is oriented: the parity of the crossings above it, or |winding number| > ½ where the
+    /// line meets an edge or a vertex or passes a crossing exactly.
+    pub fn encloses(&self, mesh: &TriMesh, p: Vec3) -> bool {
+        match &self.crossings {
+            Some(list) if !list.contains(&p[2]) => list.iter().filter(|&&z| z > p[2]).count() % 2 == 1,
+            _ => mesh.winding_number(p).abs() > 0.5,
+        }
+    }
+
     /// Whether the point p of this line lies further than the column's margin from every
     /// triangle it counted.
     pub fn clear(&self, mesh: &TriMesh, p: Vec3, margin: f64) -> bool {
