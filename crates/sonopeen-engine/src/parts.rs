@@ -285,20 +285,33 @@ impl SearchBox {
     /// entry's box meets `other`, so does its block's.
     #[inline(always)]
     pub fn meets(&self, other: &SearchBox) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_and_ps, _mm_cmple_ps, _mm_load_ps, _mm_movemask_ps};
-            // SAFETY: SSE is part of x86-64, and both boxes' arrays are 16-byte aligned.
-            unsafe {
-                let below = _mm_cmple_ps(_mm_load_ps(self.lo.as_ptr()), _mm_load_ps(other.hi.as_ptr()));
-                let above = _mm_cmple_ps(_mm_load_ps(other.lo.as_ptr()), _mm_load_ps(self.hi.as_ptr()));
-                _mm_movemask_ps(_mm_and_ps(below, above)) & 7 == 7
-            }
+        // SAFETY: both arrays hold 4 floats.
+        unsafe { corners_meet(self.lo.as_ptr(), self.hi.as_ptr(), other) }
+    }
+}
+
+/// Whether the box with corners `lo` and `hi` meets `b`, their first three lanes compared at
+/// once (one SSE comparison of both corners) and the fourth ignored.
+///
+/// # Safety
+/// `lo` and `hi` must each point to 16 readable bytes.
+#[inline(always)]
+unsafe fn corners_meet(lo: *const f32, hi: *const f32, b: &SearchBox) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_and_ps, _mm_cmple_ps, _mm_load_ps, _mm_loadu_ps, _mm_movemask_ps};
+        // SAFETY: SSE is part of x86-64; the caller gives 16 readable bytes at `lo` and at
+        // `hi`, and `b`'s arrays are 16-byte aligned.
+        unsafe {
+            let below = _mm_cmple_ps(_mm_loadu_ps(lo), _mm_load_ps(b.hi.as_ptr()));
+            let above = _mm_cmple_ps(_mm_load_ps(b.lo.as_ptr()), _mm_loadu_ps(hi));
+            _mm_movemask_ps(_mm_and_ps(below, above)) & 7 == 7
         }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            (0..3).all(|a| self.lo[a] <= other.hi[a] && other.lo[a] <= self.hi[a])
-        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    // SAFETY: the caller gives at least 3 readable floats at `lo` and at `hi`.
+    unsafe {
+        (0..3).all(|a| *lo.add(a) <= b.hi[a] && b.lo[a] <= *hi.add(a))
     }
 }
 
@@ -319,24 +332,9 @@ impl Listed {
     /// no order a predictor learns (a test axis by axis mispredicted twice as often).
     #[inline(always)]
     pub fn meets(&self, b: &SearchBox) -> bool {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_and_ps, _mm_cmple_ps, _mm_load_ps, _mm_loadu_ps, _mm_movemask_ps};
-            // SAFETY: SSE is part of x86-64. `lo` with `f` after it, and `hi` with `flags`,
-            // are 16 readable bytes each (repr(C)); `b`'s arrays are 16-byte aligned. The
-            // fourth lanes (the index and flags read as floats) are masked out.
-            unsafe {
-                let lo = _mm_loadu_ps(self.lo.as_ptr());
-                let hi = _mm_loadu_ps(self.hi.as_ptr());
-                let below = _mm_cmple_ps(lo, _mm_load_ps(b.hi.as_ptr()));
-                let above = _mm_cmple_ps(_mm_load_ps(b.lo.as_ptr()), hi);
-                _mm_movemask_ps(_mm_and_ps(below, above)) & 7 == 7
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            (0..3).all(|a| self.lo[a] <= b.hi[a] && b.lo[a] <= self.hi[a])
-        }
+        // SAFETY: `lo` with `f` after it, and `hi` with `flags`, are 16 readable bytes each
+        // (repr(C)); the fourth lanes, the index and flags read as floats, are masked out.
+        unsafe { corners_meet(self.lo.as_ptr(), self.hi.as_ptr(), b) }
     }
 
     /// Whether the feature belongs to a part on the sonotrode ([`Features::is_moving`]).
